@@ -1,0 +1,28 @@
+"""FMU slave `LyapunovMRPController` (role `controller`): thin adapter over orbatt_core.controller."""
+from orbatt_core import attitude
+from orbatt_core.controller import lyapunov_control
+from orbatt_core.interfaces import DESCRIPTIONS, PORTS
+from orbatt_fmi import PortSlave
+
+
+class LyapunovMRPController(PortSlave):
+    PORTS = PORTS["LyapunovMRPController"]
+    MODEL_DESCRIPTION = DESCRIPTIONS["LyapunovMRPController"]
+    FEEDTHROUGH = True
+
+    def setup(self):
+        ix, v = self.index, self.v
+        self.body = attitude.make_wheel_body(self.mat("inertia"), self.vec("wheel_inertia"),
+                                             self.mat("wheel_axis"), need_axis_inverse=True)
+        self.k1, self.k2 = v[ix["k1"]], v[ix["k2"]]
+        self.torque_max = v[ix["torque_max"]]
+        self.saturate = bool(v[ix["saturate"]])
+
+    def compute(self):
+        out = lyapunov_control(self.body, self.k1, self.k2, self.vec("sigma"), self.vec("omega"),
+                               self.vec("h_body"), self.vec("sigma_ref"), self.vec("omega_ref"),
+                               self.vec("ext_torque"), self.torque_max, self.saturate)
+        self.put("wheel_torque", out.wheel_torque)
+        self.put("sigma_err", out.sigma_err)
+        self.put("attitude_error", out.attitude_error)
+        self.put("slew_time", out.slew_time)

@@ -1,0 +1,35 @@
+"""FMU slave `WheelRigidBody` (role `attitude`): thin adapter over orbatt_core.attitude."""
+from orbatt_core import attitude
+from orbatt_core.interfaces import DESCRIPTIONS, PORTS
+from orbatt_core.mrp import to_short
+from orbatt_fmi import PortSlave
+
+
+class WheelRigidBody(PortSlave):
+    PORTS = PORTS["WheelRigidBody"]
+    MODEL_DESCRIPTION = DESCRIPTIONS["WheelRigidBody"]
+
+    def setup(self):
+        self.body = attitude.make_wheel_body(self.mat("inertia"), self.vec("wheel_inertia"),
+                                             self.mat("wheel_axis"))
+        self.max_substep = self.v[self.index["max_substep"]]
+        if not self.max_substep > 0.0:
+            raise attitude.SingularMatrixError(f"max_substep must be > 0 s, got {self.max_substep}")
+        self.sigma = to_short(self.vec("sigma0"))
+        self.h_b, self.h_a = attitude.initial_momenta(self.body, self.vec("omega0"), self.vec("wheel_speed0"))
+        self._publish()
+
+    def advance(self, t, h):
+        self.sigma, self.h_b, self.h_a = attitude.integrate(
+            self.body, self.sigma, self.h_b, self.h_a, self.vec("wheel_torque"),
+            self.vec("ext_torque"), h, self.max_substep)
+        self._publish()
+
+    def _publish(self):
+        w = attitude.body_rate(self.body, self.h_b, self.h_a)
+        self.put("sigma", self.sigma)
+        self.put("omega", w)
+        self.put("h_body", self.h_b)
+        self.put("h_wheel", self.h_a)
+        self.put("wheel_speed", attitude.wheel_speeds(self.body, self.h_a, w))
+        self.put("h_inertial", attitude.inertial_momentum(self.sigma, self.h_b))

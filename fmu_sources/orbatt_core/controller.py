@@ -1,0 +1,101 @@
+"""Lyapunov MRP attitude controller and bang-bang slew estimate.
+
+Paper eqs. (35)–(46) (controller, Hall, Tsiotras & Shen) and (29)–(34)
+(slew-time estimate); SPEC §2.4.
+
+With δσ = σ_B/R and δω = ω − [BR]ω_R, the wheel motor torques
+
+    g_a = A⁻¹ ( h_B × ω + g_e + k1 δσ + k2 δω )
+
+give J δω̇ = −k1 δσ − k2 δω for a rest-to-rest slew (ω_R = 0) and, with
+V = ½ δωᵀ J δω + 2 k1 ln(1 + δσᵀδσ), V̇ = −k2 |δω|² ≤ 0.
+"""
+import math
+from typing import NamedTuple
+
+from .mrp import mrp_to_dcm, principal_angle, relative_mrp
+from .vec import cross, dot, matvec
+
+
+class ControlOutput(NamedTuple):
+    """Result of one evaluation of the controller.
+
+    Attributes
+    ----------
+    wheel_torque : [N m] g_a, one per wheel (clipped when saturating)
+    sigma_err : [-] σ_B/R, short set
+    attitude_error : [rad] principal angle Φ of σ_B/R
+    slew_time : [s] bang-bang estimate for Φ
+    """
+    wheel_torque: tuple
+    sigma_err: tuple
+    attitude_error: float
+    slew_time: float
+
+
+def slew_time_estimate(angle, i_max, torque_max):
+    """[s] bang-bang rest-to-rest slew time t = 2 √(I_max Φ / g_max), paper eq. (34).
+
+    Parameters
+    ----------
+    angle : float
+        [rad] slew angle Φ.
+    i_max : float
+        [kg m^2] largest principal moment of inertia.
+    torque_max : float
+        [N m] available torque g_max (> 0).
+    """
+    return 2.0 * math.sqrt(i_max * abs(angle) / torque_max)
+
+
+def rate_error(sigma_err, omega, omega_ref):
+    """[rad/s] δω = ω − [BR] ω_R/N (ω_R given in R)."""
+    if omega_ref[0] == 0.0 and omega_ref[1] == 0.0 and omega_ref[2] == 0.0:
+        return tuple(omega)
+    wr = matvec(mrp_to_dcm(sigma_err), omega_ref)
+    return (omega[0] - wr[0], omega[1] - wr[1], omega[2] - wr[2])
+
+
+def lyapunov_control(body, k1, k2, sigma, omega, h_b, sigma_ref, omega_ref=(0.0, 0.0, 0.0),
+                     ext_torque=(0.0, 0.0, 0.0), torque_max=0.0, saturate=False):
+    """Wheel torques of the Lyapunov MRP controller, paper eq. (42).
+
+    Parameters
+    ----------
+    body : WheelBody
+        The controller's model of the spacecraft (needs A⁻¹ and I_max).
+    k1 : float
+        [N m] attitude gain.
+    k2 : float
+        [N m s] rate gain.
+    sigma, omega, h_b : sequence of 3 float
+        σ_B/N, ω_B/N in B [rad/s], h_B in B [N m s].
+    sigma_ref, omega_ref : sequence of 3 float
+        σ_R/N and ω_R/N in R [rad/s].
+    ext_torque : sequence of 3 float
+        [N m] estimate of g_e in B.
+    torque_max : float
+        [N m] per-wheel torque limit; used by the slew estimate and, when
+        ``saturate``, to clip each g_a.
+
+    Returns
+    -------
+    ControlOutput
+    """
+    ds = relative_mrp(sigma, sigma_ref)
+    dw = rate_error(ds, omega, omega_ref)
+    hw = cross(h_b, omega)
+    rhs = (hw[0] + ext_torque[0] + k1 * ds[0] + k2 * dw[0],
+           hw[1] + ext_torque[1] + k1 * ds[1] + k2 * dw[1],
+           hw[2] + ext_torque[2] + k1 * ds[2] + k2 * dw[2])
+    g = matvec(body.Ainv, rhs)
+    if saturate and torque_max > 0.0:
+        g = tuple(max(-torque_max, min(torque_max, x)) for x in g)
+    phi = principal_angle(ds)
+    t_slew = slew_time_estimate(phi, body.i_max, torque_max) if torque_max > 0.0 else 0.0
+    return ControlOutput(g, ds, phi, t_slew)
+
+
+def lyapunov_value(body, k1, sigma_err, rate_err):
+    """V = ½ δωᵀ J δω + 2 k1 ln(1 + δσᵀδσ), paper eq. (35) with K = J."""
+    return 0.5 * dot(rate_err, matvec(body.J, rate_err)) + 2.0 * k1 * math.log1p(dot(sigma_err, sigma_err))

@@ -1,0 +1,238 @@
+"""Naasz–Hall Lyapunov orbit guidance on classical elements.
+
+Paper eqs. (2)–(18); SPEC §2.2. The guidance compares the chaser's elements
+with desired elements (target elements plus formation offsets) and commands a
+thrust acceleration u = −Gᵀ K η in the chaser's orbital frame O (RSW), where G
+is the 5×3 Gauss variational matrix for (a, e, i, Ω, ω).
+
+Range of validity
+-----------------
+G has 1/e and 1/sin i terms and ω, Ω are undefined for circular or
+equatorial orbits; this form of the law is used only for
+``e >= E_MIN`` and ``sin i >= SIN_I_MIN`` (both for the chaser and the desired
+orbit). Outside that range :class:`GuidanceSingularityError` is raised.
+"""
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from .elements import Elements, rsw_basis, rv2coe, wrap_pi
+from .errors import GuidanceSingularityError
+
+#: [-] smallest eccentricity the element-based law accepts.
+E_MIN = 1e-4
+#: [-] smallest sin(i) the element-based law accepts.
+SIN_I_MIN = 1e-3
+
+ELEMENT_NAMES = ("a", "e", "i", "raan", "argp")
+
+
+class Gains(NamedTuple):
+    """Diagonal of K for (a, e, i, Ω, ω) and the phase gain K_n.
+
+    Units follow from u = −Gᵀ K η in m/s²: k_a in 1/s³ (η_a in m, G row a
+    in s); k_e, k_i, k_raan, k_argp in m²/s³ (η in 1 or rad, G rows in s/m);
+    k_n is dimensionless.
+    """
+    k_a: float
+    k_e: float
+    k_i: float
+    k_raan: float
+    k_argp: float
+    k_n: float
+
+    def diag(self):
+        """Diagonal of K as an array of 5 floats."""
+        return np.array([self.k_a, self.k_e, self.k_i, self.k_raan, self.k_argp])
+
+
+def check_validity(el, who):
+    """Raise :class:`GuidanceSingularityError` when e or sin i is out of range."""
+    if el.e < E_MIN:
+        raise GuidanceSingularityError(
+            f"{who} eccentricity {el.e:.3g} is below the guidance's range of validity "
+            f"(e >= {E_MIN:g}; G has 1/e terms)")
+    if abs(math.sin(el.i)) < SIN_I_MIN:
+        raise GuidanceSingularityError(
+            f"{who} inclination {math.degrees(el.i):.6g} deg gives sin i below the "
+            f"guidance's range of validity (|sin i| >= {SIN_I_MIN:g}; G has 1/sin i terms)")
+
+
+def gauss_matrix(el, mu):
+    """Gauss variational matrix G (5×3) for (a, e, i, Ω, ω), paper eq. (3).
+
+    d[a, e, i, Ω, ω]/dt = G u with u = [u_r, u_θ, u_h] (m/s²) in the
+    spacecraft's O frame.
+
+    Parameters
+    ----------
+    el : Elements
+        Osculating elements (SI, rad).
+    mu : float
+        [m^3/s^2]
+
+    Returns
+    -------
+    numpy.ndarray, shape (5, 3)
+        Rows in units of m/(m/s²)/s = s (a row), s/m (e row), s/m (i, Ω, ω rows).
+    """
+    a, e, i, _, w, nu = el
+    p = a * (1.0 - e * e)
+    h = math.sqrt(mu * p)
+    r = p / (1.0 + e * math.cos(nu))
+    th = w + nu
+    sn, cn = math.sin(nu), math.cos(nu)
+    st, ct = math.sin(th), math.cos(th)
+    si, ci = math.sin(i), math.cos(i)
+    return np.array([
+        [2.0 * a * a * e * sn / h, 2.0 * a * a * p / (h * r), 0.0],
+        [p * sn / h, ((p + r) * cn + r * e) / h, 0.0],
+        [0.0, 0.0, r * ct / h],
+        [0.0, 0.0, r * st / (h * si)],
+        [-p * cn / (h * e), (p + r) * sn / (h * e), -r * st * ci / (h * si)],
+    ])
+
+
+def auto_gains(el_des, mu, t_thrust, k_n):
+    """Automatic gains on the desired orbit, paper eqs. (14)–(18).
+
+    Each K_j ≈ 1 / (t_t · max over ν of |row j of G|²), so that one firing of
+    length t_t removes about the whole error in element j.
+
+    Parameters
+    ----------
+    el_des : Elements
+        Desired orbit (only a, e, i, ω are used).
+    mu : float
+        [m^3/s^2]
+    t_thrust : float
+        [s] thruster firing length t_t.
+    k_n : float
+        [-] phase (mean-motion) gain, passed through.
+    """
+    a, e, i, _, w, _ = el_des
+    if not t_thrust > 0.0:
+        raise GuidanceSingularityError(f"t_thrust must be > 0 s, got {t_thrust!r}")
+    p = a * (1.0 - e * e)
+    h = math.sqrt(mu * p)
+    k_a = h * h / (4.0 * a ** 4 * (1.0 + e) ** 2) / t_thrust
+    k_e = h * h / (4.0 * p * p) / t_thrust
+    k_i = (h * (1.0 + e * math.cos(w + math.asin(e * math.sin(w))))
+           / (p * (e * e * math.sin(w) ** 2 - 1.0))) ** 2 / t_thrust
+    k_raan = (h * math.sin(i) * (e * math.sin(w + math.asin(e * math.cos(w))) - 1.0)
+              / (p * (1.0 - e * e * math.cos(w) ** 2))) ** 2 / t_thrust
+    k_argp = e * e * h * h * (1.0 - e * e / 4.0) / (4.0 * p * p) / t_thrust
+    return Gains(k_a, k_e, k_i, k_raan, k_argp, k_n)
+
+
+def desired_elements(el_target, offsets):
+    """Desired chaser elements: target elements plus formation offsets.
+
+    Parameters
+    ----------
+    el_target : Elements
+    offsets : sequence of 6 float
+        (offset_a [m], offset_e, offset_i, offset_raan, offset_argp,
+        offset_theta [rad]); all zero for a rendezvous.
+
+    Returns
+    -------
+    tuple
+        (Elements of the desired orbit with ν chosen so that its argument of
+        latitude is θ_target + offset_theta, desired θ [rad]).
+    """
+    da, de, di, dO, dw, dth = offsets
+    argp = el_target.argp + dw
+    theta = el_target.theta + dth
+    el = Elements(el_target.a + da, el_target.e + de, el_target.i + di,
+                  el_target.raan + dO, argp, theta - argp)
+    return el, theta
+
+
+def phase_target_sma(a_des, dtheta, k_n):
+    """Mean-motion control: the semi-major axis to steer to, paper eq. (13).
+
+    ñ = n*(1 + K_n δθ) gives ã = a*(1 + K_n δθ)^(−2/3) (δM replaced by δθ).
+
+    Parameters
+    ----------
+    a_des : float
+        [m] desired semi-major axis a*.
+    dtheta : float
+        [rad] δθ = wrap(θ* − θ), desired minus chaser argument of latitude.
+    k_n : float
+        [-] phase gain.
+    """
+    x = 1.0 + k_n * dtheta
+    if not x > 0.0:
+        raise GuidanceSingularityError(
+            f"phase gain k_n = {k_n:g} with δθ = {dtheta:.4g} rad gives 1 + k_n·δθ <= 0")
+    return a_des * x ** (-2.0 / 3.0)
+
+
+class GuidanceOutput(NamedTuple):
+    """Result of one evaluation of the Naasz–Hall law.
+
+    Attributes
+    ----------
+    accel_rsw : [m/s²] command in the chaser's O frame (radial, along, cross)
+    accel_n : [m/s²] the same command in frame N
+    errors : (err_a [m], err_e, err_i, err_raan, err_argp, err_theta [rad]),
+        chaser minus desired, angles wrapped to (−π, π]
+    eta : the five-element error η used by the law (a error against ã)
+    """
+    accel_rsw: np.ndarray
+    accel_n: np.ndarray
+    errors: tuple
+    eta: np.ndarray
+
+
+def naasz_hall(chaser_r, chaser_v, target_r, target_v, mu, gains=None, *,
+               t_thrust=None, k_n=0.0, offsets=(0.0,) * 6, accel_max=0.0):
+    """Naasz–Hall guidance law with mean-motion control (paper eqs. 2–13).
+
+    Parameters
+    ----------
+    chaser_r, chaser_v, target_r, target_v : sequence of 3 float
+        [m], [m/s] inertial states.
+    mu : float
+        [m^3/s^2]
+    gains : Gains, optional
+        Manual gains; when None they are computed by :func:`auto_gains` from
+        ``t_thrust`` and ``k_n`` on the desired orbit.
+    offsets : sequence of 6 float
+        Formation offsets, see :func:`desired_elements`.
+    accel_max : float
+        [m/s²] limit on |u|; 0 means unlimited. The direction is kept.
+
+    Returns
+    -------
+    GuidanceOutput
+    """
+    el_c = rv2coe(chaser_r, chaser_v, mu)
+    el_t = rv2coe(target_r, target_v, mu)
+    el_d, theta_d = desired_elements(el_t, offsets)
+    check_validity(el_c, "chaser")
+    check_validity(el_d, "desired")
+    if gains is None:
+        gains = auto_gains(el_d, mu, t_thrust, k_n)
+    dtheta = wrap_pi(theta_d - el_c.theta)
+    a_tilde = phase_target_sma(el_d.a, dtheta, gains.k_n)
+    eta = np.array([el_c.a - a_tilde, el_c.e - el_d.e, el_c.i - el_d.i,
+                    wrap_pi(el_c.raan - el_d.raan), wrap_pi(el_c.argp - el_d.argp)])
+    G = gauss_matrix(el_c, mu)
+    u = -G.T @ (gains.diag() * eta)
+    un = float(np.linalg.norm(u))
+    if accel_max > 0.0 and un > accel_max:
+        u = u * (accel_max / un)
+    u_n = rsw_basis(chaser_r, chaser_v).T @ u
+    errors = (el_c.a - el_d.a, el_c.e - el_d.e, el_c.i - el_d.i,
+              wrap_pi(el_c.raan - el_d.raan), wrap_pi(el_c.argp - el_d.argp), -dtheta)
+    return GuidanceOutput(u, u_n, errors, eta)
+
+
+def lyapunov_value(eta, gains):
+    """V = ½ ηᵀ K η of the guidance law (paper eq. 5)."""
+    eta = np.asarray(eta, float)
+    return 0.5 * float(eta @ (gains.diag() * eta))

@@ -1,0 +1,208 @@
+"""Interfaces as data: the port table of every FMU and the role contracts.
+
+Each FMU's variables come from one table here, registered in this order, so
+value references never move. The master checks FMUs against the role
+contracts (SPEC §2) read from the same tables. Plain data: no FMI imports.
+"""
+from dataclasses import dataclass
+from typing import Optional, Tuple
+
+
+@dataclass(frozen=True)
+class Port:
+    """One FMI scalar variable.
+
+    Attributes
+    ----------
+    name : FMI name, structured (``r[1]``, ``inertia[2,3]``)
+    causality : "parameter", "input" or "output"
+    unit : SI unit symbol ("" for dimensionless, "1" is not used)
+    description : text, starting with the unit in brackets
+    start : start value (float or bool)
+    type : "Real" or "Boolean"
+    variability : "fixed" for parameters, "continuous" otherwise (Boolean: "discrete")
+    """
+    name: str
+    causality: str
+    unit: str
+    description: str
+    start: float = 0.0
+    type: str = "Real"
+    variability: Optional[str] = None
+
+    @property
+    def effective_variability(self):
+        if self.variability:
+            return self.variability
+        if self.causality == "parameter":
+            return "fixed"
+        return "continuous" if self.type == "Real" else "discrete"
+
+
+AXES = ("1", "2", "3")
+
+
+def vector(name, causality, unit, text, start=(0.0, 0.0, 0.0)):
+    """Three ports ``name[1..3]`` with descriptions ``[unit] text, component k``."""
+    u = f"[{unit}] " if unit else "[-] "
+    return tuple(Port(f"{name}[{k}]", causality, unit, f"{u}{text}, component {k}", float(s))
+                 for k, s in zip(AXES, start))
+
+
+def matrix(name, causality, unit, text, start):
+    """Nine ports ``name[i,j]`` (row i, column j) of a 3×3 matrix."""
+    u = f"[{unit}] " if unit else "[-] "
+    return tuple(Port(f"{name}[{i},{j}]", causality, unit, f"{u}{text}, row {i} column {j}",
+                      float(start[i - 1][j - 1]))
+                 for i in (1, 2, 3) for j in (1, 2, 3))
+
+
+def scalar(name, causality, unit, text, start=0.0, type="Real"):
+    u = f"[{unit}] " if unit else "[-] "
+    return (Port(name, causality, unit, f"{u}{text}", start if type != "Real" else float(start), type),)
+
+
+MU = 3.986004418e14
+# SPEC §4 target orbit at ν = 0 (a = 6823 km, e = 0.01, i = 28°, Ω = 135°, ω = 90°),
+# used only as harmless start values so that each FMU runs on its own.
+_R0 = (-4217261.148173217, -4217261.148173217, 3171172.428159252)
+_V0 = (5458.952230879047, -5458.952230879047, 0.0)
+I3 = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+PAPER_INERTIA = ((1.5, 0.05, 0.0), (0.05, 1.7, 0.1), (0.0, 0.1, 2.0))
+
+KEPLER_ORBIT = (
+    scalar("mu", "parameter", "m3/s2", "gravitational parameter of the central body", MU)
+    + vector("r0", "parameter", "m", "initial position in N", _R0)
+    + vector("v0", "parameter", "m/s", "initial velocity in N", _V0)
+    + vector("accel", "input", "m/s2", "thrust acceleration in N, held over the communication step")
+    + vector("r", "output", "m", "position in N", _R0)
+    + vector("v", "output", "m/s", "velocity in N", _V0)
+)
+
+NAASZ_HALL_GUIDANCE = (
+    scalar("mu", "parameter", "m3/s2", "gravitational parameter of the central body", MU)
+    + scalar("t_thrust", "parameter", "s", "thruster firing length t_t used by the automatic gains", 100.0)
+    + scalar("k_n", "parameter", "", "phase (mean-motion) gain K_n, dimensionless", 0.05)
+    + scalar("auto_gains", "parameter", "", "true: gains from t_thrust on the desired orbit (paper eqs. 14-18)", True, "Boolean")
+    + scalar("k_a", "parameter", "1/s3", "manual gain K_a (used when auto_gains is false)", 0.0)
+    + scalar("k_e", "parameter", "m2/s3", "manual gain K_e (used when auto_gains is false)", 0.0)
+    + scalar("k_i", "parameter", "m2/s3", "manual gain K_i (used when auto_gains is false)", 0.0)
+    + scalar("k_raan", "parameter", "m2/s3", "manual gain K_raan (used when auto_gains is false)", 0.0)
+    + scalar("k_argp", "parameter", "m2/s3", "manual gain K_argp (used when auto_gains is false)", 0.0)
+    + scalar("accel_max", "parameter", "m/s2", "limit on the commanded acceleration magnitude, 0 = unlimited", 0.0)
+    + scalar("offset_a", "parameter", "m", "formation offset: desired minus target semi-major axis", 0.0)
+    + scalar("offset_e", "parameter", "", "formation offset: desired minus target eccentricity", 0.0)
+    + scalar("offset_i", "parameter", "rad", "formation offset: desired minus target inclination", 0.0)
+    + scalar("offset_raan", "parameter", "rad", "formation offset: desired minus target RAAN", 0.0)
+    + scalar("offset_argp", "parameter", "rad", "formation offset: desired minus target argument of periapsis", 0.0)
+    + scalar("offset_theta", "parameter", "rad", "formation offset: desired minus target argument of latitude", 0.0)
+    + vector("chaser_r", "input", "m", "chaser position in N", _R0)
+    + vector("chaser_v", "input", "m/s", "chaser velocity in N", _V0)
+    + vector("target_r", "input", "m", "target position in N", _R0)
+    + vector("target_v", "input", "m/s", "target velocity in N", _V0)
+    + vector("accel_cmd", "output", "m/s2", "commanded thrust acceleration in N")
+    + vector("accel_rsw", "output", "m/s2", "commanded thrust acceleration in the chaser's O frame (radial, along-track, cross-track)")
+    + scalar("accel_norm", "output", "m/s2", "magnitude of the commanded thrust acceleration")
+    + scalar("err_a", "output", "m", "chaser minus desired semi-major axis")
+    + scalar("err_e", "output", "", "chaser minus desired eccentricity")
+    + scalar("err_i", "output", "rad", "chaser minus desired inclination")
+    + scalar("err_raan", "output", "rad", "chaser minus desired RAAN, wrapped to (-pi, pi]")
+    + scalar("err_argp", "output", "rad", "chaser minus desired argument of periapsis, wrapped to (-pi, pi]")
+    + scalar("err_theta", "output", "rad", "chaser minus desired argument of latitude, wrapped to (-pi, pi]")
+)
+
+_OMEGA0 = (0.0, 0.0, 0.0)
+WHEEL_RIGID_BODY = (
+    matrix("inertia", "parameter", "kg.m2", "inertia I of the whole spacecraft incl. wheels, in B", PAPER_INERTIA)
+    + vector("wheel_inertia", "parameter", "kg.m2", "axial inertia I_s of wheel", (0.005, 0.005, 0.005))
+    + matrix("wheel_axis", "parameter", "", "wheel axis matrix A, column j = spin axis of wheel j in B", I3)
+    + vector("sigma0", "parameter", "", "initial MRP sigma_B/N")
+    + vector("omega0", "parameter", "rad/s", "initial body rate omega_B/N in B", _OMEGA0)
+    + vector("wheel_speed0", "parameter", "rad/s", "initial wheel speed relative to the body")
+    + scalar("max_substep", "parameter", "s", "longest internal RK4 substep", 0.5)
+    + vector("wheel_torque", "input", "N.m", "motor torque g_a on wheel")
+    + vector("ext_torque", "input", "N.m", "external torque g_e in B")
+    + vector("sigma", "output", "", "MRP sigma_B/N (|sigma| <= 1, shadow set switched)")
+    + vector("omega", "output", "rad/s", "body rate omega_B/N in B", _OMEGA0)
+    + vector("h_body", "output", "N.m.s", "system angular momentum h_B in B")
+    + vector("h_wheel", "output", "N.m.s", "wheel axial angular momentum h_a")
+    + vector("wheel_speed", "output", "rad/s", "wheel speed omega_s relative to the body")
+    + vector("h_inertial", "output", "N.m.s", "system angular momentum in N, [NB] h_B")
+)
+
+LYAPUNOV_MRP_CONTROLLER = (
+    scalar("k1", "parameter", "N.m", "attitude gain k1", 1.0)
+    + scalar("k2", "parameter", "N.m.s", "rate gain k2", 2.0)
+    + matrix("inertia", "parameter", "kg.m2", "controller's model of the inertia I, in B", PAPER_INERTIA)
+    + vector("wheel_inertia", "parameter", "kg.m2", "controller's model of the wheel axial inertia", (0.005, 0.005, 0.005))
+    + matrix("wheel_axis", "parameter", "", "controller's model of the wheel axis matrix A", I3)
+    + scalar("torque_max", "parameter", "N.m", "per-wheel torque limit (slew estimate; clipping when saturate)", 0.1)
+    + scalar("saturate", "parameter", "", "true: clip each wheel torque to +-torque_max", True, "Boolean")
+    + vector("sigma", "input", "", "measured MRP sigma_B/N")
+    + vector("omega", "input", "rad/s", "measured body rate omega_B/N in B")
+    + vector("h_body", "input", "N.m.s", "system angular momentum h_B in B")
+    + vector("h_wheel", "input", "N.m.s", "wheel axial angular momentum h_a")
+    + vector("sigma_ref", "input", "", "desired attitude MRP sigma_R/N")
+    + vector("omega_ref", "input", "rad/s", "desired rate omega_R/N in R")
+    + vector("ext_torque", "input", "N.m", "estimate of the external torque g_e in B")
+    + vector("wheel_torque", "output", "N.m", "commanded motor torque g_a on wheel")
+    + vector("sigma_err", "output", "", "attitude error MRP sigma_B/R")
+    + scalar("attitude_error", "output", "rad", "principal angle of sigma_B/R")
+    + scalar("slew_time", "output", "s", "bang-bang rest-to-rest slew time estimate for attitude_error")
+)
+
+PORTS = {
+    "KeplerOrbit": KEPLER_ORBIT,
+    "NaaszHallGuidance": NAASZ_HALL_GUIDANCE,
+    "WheelRigidBody": WHEEL_RIGID_BODY,
+    "LyapunovMRPController": LYAPUNOV_MRP_CONTROLLER,
+}
+
+
+@dataclass(frozen=True)
+class Requirement:
+    """A variable a role requires: name, causality, unit, type."""
+    name: str
+    causality: str
+    unit: str
+    type: str = "Real"
+
+
+def _req(table, names_prefixes, causalities=("input", "output")):
+    return tuple(Requirement(p.name, p.causality, p.unit, p.type) for p in table
+                 if p.causality in causalities and p.name.split("[")[0] in names_prefixes)
+
+
+#: Role contracts of SPEC §2: the variables the master reads and writes.
+#: Parameters are not required (an alternative may parametrise differently);
+#: the listed parameters are set by the master when present ("optional").
+ROLES = {
+    "orbit": _req(KEPLER_ORBIT, {"accel", "r", "v"}),
+    "guidance": _req(NAASZ_HALL_GUIDANCE, {"chaser_r", "chaser_v", "target_r", "target_v", "accel_cmd"}),
+    "attitude": _req(WHEEL_RIGID_BODY, {"wheel_torque", "sigma", "omega", "h_body", "h_wheel"}),
+    "controller": _req(LYAPUNOV_MRP_CONTROLLER, {"sigma", "omega", "h_body", "h_wheel", "sigma_ref",
+                                                 "wheel_torque", "attitude_error", "slew_time"}),
+}
+
+#: The FMU model that fills each role in the paper's system.
+DEFAULT_MODEL = {
+    "orbit": "KeplerOrbit",
+    "guidance": "NaaszHallGuidance",
+    "attitude": "WheelRigidBody",
+    "controller": "LyapunovMRPController",
+}
+
+#: One-paragraph model descriptions written into modelDescription.xml.
+DESCRIPTIONS = {
+    "KeplerOrbit": "Two-body orbit of one spacecraft: exact Kepler arcs with Lagrange f and g "
+                   "functions in eccentric anomaly (Lennox 2003 eqs. 47-52); a held thrust "
+                   "acceleration is applied as two half impulses around the arc.",
+    "NaaszHallGuidance": "Naasz-Hall Lyapunov guidance on classical orbital elements with "
+                         "mean-motion phase control and automatic gains (Lennox 2003 eqs. 2-18). "
+                         "Outputs depend directly on the inputs.",
+    "WheelRigidBody": "Rigid spacecraft with three momentum wheels (Hall, Tsiotras & Shen; "
+                      "Lennox 2003 eqs. 19-27), MRP attitude with shadow-set switching, RK4.",
+    "LyapunovMRPController": "Lyapunov MRP attitude controller with wheel torques (Lennox 2003 "
+                             "eqs. 35-46) and the bang-bang slew-time estimate (eqs. 29-34). "
+                             "Outputs depend directly on the inputs.",
+}

@@ -1,0 +1,188 @@
+"""Base class of the orbatt FMU slaves: ports from a table, units, errors."""
+import math
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability
+from pythonfmu.enums import Fmi2Status
+from pythonfmu.variables import Boolean, Real
+
+from orbatt_core import CoreError, __version__ as CORE_VERSION
+
+#: SI base-unit exponents of every unit symbol our ports use (FMI 2.0 §2.2.2).
+UNIT_EXPONENTS = {
+    "m": {"m": 1},
+    "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "m3/s2": {"m": 3, "s": -2},
+    "m2/s3": {"m": 2, "s": -3},
+    "1/s3": {"s": -3},
+    "s": {"s": 1},
+    "rad": {"rad": 1},
+    "rad/s": {"rad": 1, "s": -1},
+    "kg": {"kg": 1},
+    "kg.m2": {"kg": 1, "m": 2},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "N.m.s": {"kg": 1, "m": 2, "s": -1},
+    "N": {"kg": 1, "m": 1, "s": -2},
+}
+
+_CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
+              "output": Fmi2Causality.output}
+_VARIABILITY = {"fixed": Fmi2Variability.fixed, "tunable": Fmi2Variability.tunable,
+                "continuous": Fmi2Variability.continuous, "discrete": Fmi2Variability.discrete}
+
+
+class UnitReal(Real):
+    """pythonfmu ``Real`` that also writes the ``unit`` attribute (pythonfmu has none)."""
+
+    def __init__(self, name, unit="", **kwargs):
+        super().__init__(name, **kwargs)
+        self.unit = unit
+
+    def to_xml(self):
+        node = super().to_xml()
+        if self.unit:
+            node.find("Real").set("unit", self.unit)
+        return node
+
+
+class PortSlave(Fmi2Slave):
+    """An FMU slave whose variables come from a port table.
+
+    Subclasses set ``PORTS`` (a tuple of :class:`orbatt_core.interfaces.Port`),
+    ``MODEL_DESCRIPTION`` and implement :meth:`setup` (called at the end of
+    initialisation), :meth:`advance` (one communication step) and, for
+    direct-feedthrough models, :meth:`compute` (outputs from inputs, called
+    lazily when an output is read after an input changed).
+    """
+    PORTS = ()
+    MODEL_DESCRIPTION = ""
+    #: True when outputs depend directly on inputs (computed when read).
+    FEEDTHROUGH = False
+
+    author = "orbatt developers"
+    license = "MIT"
+    version = CORE_VERSION
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.description = self.MODEL_DESCRIPTION
+        self.v = [p.start for p in self.PORTS]
+        self.index = {p.name: i for i, p in enumerate(self.PORTS)}
+        self._dirty = True
+        self._ready = False
+        self._output_vrs = frozenset(i for i, p in enumerate(self.PORTS) if p.causality == "output")
+        for i, p in enumerate(self.PORTS):
+            kw = dict(causality=_CAUSALITY[p.causality],
+                      variability=_VARIABILITY[p.effective_variability],
+                      description=p.description,
+                      getter=(lambda i=i: self.v[i]),
+                      setter=(None if p.causality == "output" else (lambda x, i=i: self._set(i, x))))
+            if p.causality == "output":
+                kw["initial"] = Fmi2Initial.exact
+            if p.type == "Boolean":
+                self.register_variable(Boolean(p.name, start=p.start, **kw))
+            else:
+                self.register_variable(UnitReal(p.name, unit=p.unit, start=p.start, **kw))
+
+    # ------------------------------------------------------------ helpers
+    def vec(self, name):
+        """Tuple of the values of ``name[1..3]``."""
+        ix = self.index
+        v = self.v
+        return (v[ix[name + "[1]"]], v[ix[name + "[2]"]], v[ix[name + "[3]"]])
+
+    def mat(self, name):
+        """3×3 tuple of rows of ``name[i,j]``."""
+        ix = self.index
+        return tuple(tuple(self.v[ix[f"{name}[{i},{j}]"]] for j in (1, 2, 3)) for i in (1, 2, 3))
+
+    def put(self, name, values):
+        """Write values to ``name[1..3]`` (or to a scalar when ``values`` is a float)."""
+        if isinstance(values, (int, float)):
+            self.v[self.index[name]] = float(values)
+            return
+        ix = self.index
+        for k, x in enumerate(values, 1):
+            self.v[ix[f"{name}[{k}]"]] = float(x)
+
+    def _set(self, i, x):
+        self.v[i] = x
+        self._dirty = True
+
+    # ------------------------------------------------------------ to override
+    def setup(self):
+        """Build derived quantities from parameters (end of initialisation)."""
+
+    def compute(self):
+        """Outputs from the current inputs (direct feedthrough models)."""
+
+    def advance(self, t, h):
+        """Advance the internal state from t to t + h [s]."""
+
+    # ------------------------------------------------------------ FMI life cycle
+    def _fail(self, exc):
+        msg = f"{self.modelName} '{self.instance_name}': {exc}"
+        self.log(msg, Fmi2Status.error)
+        return msg
+
+    def exit_initialization_mode(self):
+        try:
+            self.setup()
+            self._ready = True
+            self._refresh()
+        except CoreError as exc:
+            # pythonfmu offers no error status here: raise with the one-line message.
+            raise CoreError(self._fail(exc)) from None
+
+    def _refresh(self):
+        if self.FEEDTHROUGH and self._dirty:
+            self.compute()
+            self._check_outputs()
+        self._dirty = False
+
+    def _check_outputs(self):
+        v = self.v
+        for i in self._output_vrs:
+            if not math.isfinite(v[i]):
+                raise CoreError(f"output {self.PORTS[i].name} is not finite")
+
+    def do_step(self, current_time, step_size):
+        try:
+            self.advance(current_time, step_size)
+            self._dirty = True
+            self._refresh()
+            self._check_outputs()
+        except CoreError as exc:
+            self._fail(exc)
+            return False
+        return True
+
+    def get_real(self, vrs):
+        if self._dirty and self._ready and self.FEEDTHROUGH:
+            try:
+                self._refresh()
+            except CoreError as exc:
+                raise CoreError(self._fail(exc)) from None
+        v = self.v
+        return [v[i] for i in vrs]
+
+    def set_real(self, vrs, values):
+        v = self.v
+        for i, x in zip(vrs, values):
+            v[i] = x
+        self._dirty = True
+
+    # ------------------------------------------------------------ XML
+    def to_xml(self, model_options=dict()):
+        root = super().to_xml(model_options)
+        units = sorted({p.unit for p in self.PORTS if p.unit})
+        if units:
+            ud = Element("UnitDefinitions")
+            for u in units:
+                node = SubElement(ud, "Unit", {"name": u})
+                SubElement(node, "BaseUnit", {k: str(e) for k, e in UNIT_EXPONENTS[u].items()})
+            # FMI 2.0 schema order: CoSimulation, UnitDefinitions, ..., ModelVariables
+            pos = list(root).index(root.find("CoSimulation")) + 1
+            root.insert(pos, ud)
+        return root
