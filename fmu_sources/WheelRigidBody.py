@@ -8,6 +8,7 @@ from orbatt_fmi import PortSlave
 class WheelRigidBody(PortSlave):
     PORTS = PORTS["WheelRigidBody"]
     MODEL_DESCRIPTION = DESCRIPTIONS["WheelRigidBody"]
+    LAZY_OUTPUTS = ("wheel_speed", "h_inertial")
 
     def setup(self):
         self.body = attitude.make_wheel_body(self.mat("inertia"), self.vec("wheel_inertia"),
@@ -26,10 +27,12 @@ class WheelRigidBody(PortSlave):
         self._publish()
 
     def _publish(self):
-        w = attitude.body_rate(self.body, self.h_b, self.h_a)
+        self.omega = attitude.body_rate(self.body, self.h_b, self.h_a)
         self.put("sigma", self.sigma)
-        self.put("omega", w)
+        self.put("omega", self.omega)
         self.put("h_body", self.h_b)
         self.put("h_wheel", self.h_a)
-        self.put("wheel_speed", attitude.wheel_speeds(self.body, self.h_a, w))
+
+    def compute_lazy(self):
+        self.put("wheel_speed", attitude.wheel_speeds(self.body, self.h_a, self.omega))
         self.put("h_inertial", attitude.inertial_momentum(self.sigma, self.h_b))

@@ -16,7 +16,7 @@ FMU_DIR = ROOT / "fmus"
 PROJECT_PACKAGES = ("orbatt_core", "orbatt_fmi")
 
 #: Models built by `orbatt build`, in build order.
-MODELS = ("KeplerOrbit", "NaaszHallGuidance", "WheelRigidBody", "LyapunovMRPController")
+MODELS = ("KeplerOrbit", "NaaszHallGuidance", "WheelRigidBody", "LyapunovMRPController", "CowellJ2Orbit", "MRPFeedbackController")
 
 
 def _inputs(model, sources):

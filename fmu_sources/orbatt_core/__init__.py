@@ -22,6 +22,7 @@ from .errors import (
     GuidanceSingularityError,
     SingularMatrixError,
     NonFiniteError,
+    IntegrationError,
 )
 
 __version__ = "0.1.0"
@@ -33,4 +34,5 @@ __all__ = [
     "GuidanceSingularityError",
     "SingularMatrixError",
     "NonFiniteError",
+    "IntegrationError",
 ]

@@ -27,3 +27,7 @@ class SingularMatrixError(CoreError):
 
 class NonFiniteError(CoreError):
     """An input or a result is NaN or infinite."""
+
+
+class IntegrationError(CoreError):
+    """A numerical integrator has unusable settings or could not complete a step."""

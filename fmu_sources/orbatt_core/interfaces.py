@@ -206,3 +206,44 @@ DESCRIPTIONS = {
                              "eqs. 35-46) and the bang-bang slew-time estimate (eqs. 29-34). "
                              "Outputs depend directly on the inputs.",
 }
+
+
+# ------------------------------------------------------------------ alternative FMUs
+# Each starts with the role variables of the paper FMU it can replace (same names,
+# causalities, units, start values and order, so the value references of those
+# variables match), followed by its own parameters.
+from .constants import J2_EARTH, R_EARTH  # noqa: E402  (appended section)
+
+COWELL_J2_ORBIT = (
+    KEPLER_ORBIT
+    + scalar("j2", "parameter", "", "second zonal harmonic J2 of the central body (0 = two-body)", J2_EARTH)
+    + scalar("r_eq", "parameter", "m", "equatorial radius R of the J2 term", R_EARTH)
+    + scalar("rtol", "parameter", "", "relative tolerance of the RKF7(8) integrator", 1e-12)
+    + scalar("atol_m", "parameter", "m", "absolute position tolerance of the integrator (velocity: atol_m times the mean motion)", 1e-6)
+)
+
+MRP_FEEDBACK_CONTROLLER = (
+    tuple(p for p in LYAPUNOV_MRP_CONTROLLER if p.name not in ("k1", "k2"))
+    + scalar("K", "parameter", "N.m", "attitude gain K", 1.0)
+    + scalar("P", "parameter", "N.m.s", "rate gain P", 1.5)
+)
+
+PORTS["CowellJ2Orbit"] = COWELL_J2_ORBIT
+PORTS["MRPFeedbackController"] = MRP_FEEDBACK_CONTROLLER
+
+DESCRIPTIONS["CowellJ2Orbit"] = (
+    "Orbit of one spacecraft by Cowell's method: two-body gravity plus the J2 zonal "
+    "harmonic (Vallado §8.6, §9.6), integrated with an adaptive Runge-Kutta-Fehlberg 7(8) "
+    "pair; a held thrust acceleration is applied continuously over the step.")
+DESCRIPTIONS["MRPFeedbackController"] = (
+    "MRP feedback (PD) attitude controller with gyroscopic compensation and reference-rate "
+    "feed-forward (Schaub & Junkins, ch. 8), wheel torques g_a = -A^-1 L, and the bang-bang "
+    "slew-time estimate (Lennox 2003 eq. 34). Outputs depend directly on the inputs.")
+
+#: Every model that fills each role, the paper's model first.
+MODELS_BY_ROLE = {
+    "orbit": ("KeplerOrbit", "CowellJ2Orbit"),
+    "guidance": ("NaaszHallGuidance",),
+    "attitude": ("WheelRigidBody",),
+    "controller": ("LyapunovMRPController", "MRPFeedbackController"),
+}

@@ -59,6 +59,8 @@ class PortSlave(Fmi2Slave):
     MODEL_DESCRIPTION = ""
     #: True when outputs depend directly on inputs (computed when read).
     FEEDTHROUGH = False
+    #: Names of output vectors computed by :meth:`compute_lazy` only when read.
+    LAZY_OUTPUTS = ()
 
     author = "orbatt developers"
     license = "MIT"
@@ -71,6 +73,12 @@ class PortSlave(Fmi2Slave):
         self.index = {p.name: i for i, p in enumerate(self.PORTS)}
         self._dirty = True
         self._ready = False
+        self._failed = None
+        self._vec_ix = {}
+        # outputs computed only when read (LAZY_OUTPUTS vector names), e.g. diagnostics
+        self._lazy_vrs = frozenset(i for i, p in enumerate(self.PORTS)
+                                   if p.name.split("[")[0] in self.LAZY_OUTPUTS)
+        self._lazy_stale = True
         self._output_vrs = frozenset(i for i, p in enumerate(self.PORTS) if p.causality == "output")
         for i, p in enumerate(self.PORTS):
             kw = dict(causality=_CAUSALITY[p.causality],
@@ -88,9 +96,12 @@ class PortSlave(Fmi2Slave):
     # ------------------------------------------------------------ helpers
     def vec(self, name):
         """Tuple of the values of ``name[1..3]``."""
-        ix = self.index
+        try:
+            i, j, k = self._vec_ix[name]
+        except KeyError:
+            i, j, k = self._vec_ix.setdefault(name, tuple(self.index[f"{name}[{n}]"] for n in (1, 2, 3)))
         v = self.v
-        return (v[ix[name + "[1]"]], v[ix[name + "[2]"]], v[ix[name + "[3]"]])
+        return (v[i], v[j], v[k])
 
     def mat(self, name):
         """3×3 tuple of rows of ``name[i,j]``."""
@@ -102,9 +113,12 @@ class PortSlave(Fmi2Slave):
         if isinstance(values, (int, float)):
             self.v[self.index[name]] = float(values)
             return
-        ix = self.index
-        for k, x in enumerate(values, 1):
-            self.v[ix[f"{name}[{k}]"]] = float(x)
+        try:
+            i, j, k = self._vec_ix[name]
+        except KeyError:
+            i, j, k = self._vec_ix.setdefault(name, tuple(self.index[f"{name}[{n}]"] for n in (1, 2, 3)))
+        v = self.v
+        v[i], v[j], v[k] = float(values[0]), float(values[1]), float(values[2])
 
     def _set(self, i, x):
         self.v[i] = x
@@ -119,6 +133,9 @@ class PortSlave(Fmi2Slave):
 
     def advance(self, t, h):
         """Advance the internal state from t to t + h [s]."""
+
+    def compute_lazy(self):
+        """Outputs listed in LAZY_OUTPUTS, from the current state."""
 
     # ------------------------------------------------------------ FMI life cycle
     def _fail(self, exc):
@@ -148,11 +165,17 @@ class PortSlave(Fmi2Slave):
                 raise CoreError(f"output {self.PORTS[i].name} is not finite")
 
     def do_step(self, current_time, step_size):
+        if self._failed:
+            self.log(self._failed, Fmi2Status.error)
+            return False
         try:
             self.advance(current_time, step_size)
-            self._dirty = True
-            self._refresh()
-            self._check_outputs()
+            self._lazy_stale = True
+            if self.FEEDTHROUGH:
+                # stateless: outputs are recomputed when next read
+                self._dirty = True
+            else:
+                self._check_outputs()
         except CoreError as exc:
             self._fail(exc)
             return False
@@ -163,7 +186,14 @@ class PortSlave(Fmi2Slave):
             try:
                 self._refresh()
             except CoreError as exc:
-                raise CoreError(self._fail(exc)) from None
+                # pythonfmu turns an exception here into fmi2Fatal and drops its text, so:
+                # log the error (fmi2Error category), keep the last valid outputs (never NaN)
+                # and fail the next fmi2DoStep with the same message.
+                self._failed = self._fail(exc)
+                self._dirty = False
+        if self._lazy_stale and self._ready and self._lazy_vrs and not self._lazy_vrs.isdisjoint(vrs):
+            self.compute_lazy()
+            self._lazy_stale = False
         v = self.v
         return [v[i] for i in vrs]
 
@@ -172,6 +202,7 @@ class PortSlave(Fmi2Slave):
         for i, x in zip(vrs, values):
             v[i] = x
         self._dirty = True
+        self._failed = None    # new inputs: the next read recomputes and re-checks
 
     # ------------------------------------------------------------ XML
     def to_xml(self, model_options=dict()):

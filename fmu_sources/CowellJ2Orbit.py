@@ -1,0 +1,26 @@
+"""FMU slave `CowellJ2Orbit` (role `orbit`): thin adapter over orbatt_core.cowell."""
+from orbatt_core.cowell import check_settings, propagate
+from orbatt_core.interfaces import DESCRIPTIONS, PORTS
+from orbatt_core.kepler import semi_major_axis
+from orbatt_fmi import PortSlave
+
+
+class CowellJ2Orbit(PortSlave):
+    PORTS = PORTS["CowellJ2Orbit"]
+    MODEL_DESCRIPTION = DESCRIPTIONS["CowellJ2Orbit"]
+
+    def setup(self):
+        ix, v = self.index, self.v
+        self.mu, self.j2, self.r_eq = v[ix["mu"]], v[ix["j2"]], v[ix["r_eq"]]
+        self.rtol, self.atol = v[ix["rtol"]], v[ix["atol_m"]]
+        check_settings(self.mu, self.j2, self.r_eq, self.rtol, self.atol)
+        self.r, self.vel = self.vec("r0"), self.vec("v0")
+        semi_major_axis(self.r, self.vel, self.mu)   # refuses a non-elliptic start
+        self.put("r", self.r)
+        self.put("v", self.vel)
+
+    def advance(self, t, h):
+        self.r, self.vel = propagate(self.r, self.vel, self.vec("accel"), h, self.mu, self.j2,
+                                     self.r_eq, self.rtol, self.atol)
+        self.put("r", self.r)
+        self.put("v", self.vel)

@@ -1,0 +1,102 @@
+"""MRP feedback (PD) attitude control law with gyroscopic compensation.
+
+An alternative to :mod:`orbatt_core.controller` for the ``controller`` role
+(SPEC §2.4): H. Schaub and J. L. Junkins, *Analytical Mechanics of Space Systems*, ch. 8
+(the MRP feedback control law and its form for reaction wheels).
+
+Derivation and sign convention
+------------------------------
+The dynamics of :mod:`orbatt_core.attitude` are, with h_B = Jω + A h_a,
+
+    J ω̇ = h_B × ω + g_e − A g_a = −ω × h_B + g_e + L,   L = −A g_a,
+
+so L [N m, in B] is the torque the wheels exert on the body: a wheel motor
+torque g_a spins the wheel up and the body, by reaction, the other way.
+With δσ = σ_B/R, ω_r = [BR]ω_R/N (in B) and δω = ω − ω_r, require
+
+    L = −K δσ − P δω + J(ω̇_r − ω × ω_r) + ω × (Jω + A h_a) − g_e,
+
+which gives the closed loop  J (ᴮd/dt δω) = −K δσ − P δω  and, with
+V = ½ δωᵀ J δω + 2K ln(1 + δσᵀδσ),  V̇ = −P |δω|² ≤ 0 (global asymptotic
+stability of δσ = 0 for K, P > 0). Clipping g_a to ±torque_max
+(``saturate``) voids that guarantee; the tests check convergence with it. The wheel torques follow as
+
+    g_a = −A⁻¹ L.
+
+The role's inputs carry no reference acceleration: ω_R/N is taken as
+constant (ω̇_r = 0 in N), which is exact for rest-to-rest slews and
+constant-rate references. The gyroscopic term uses the controller's own
+model Jω + A h_a from the measured ω and h_a (as in S&J), not the
+measured h_B; with a perfect model the two agree.
+
+For regulation (ω_R = 0) this law coincides with the Lennox/Hall Lyapunov law
+of :mod:`orbatt_core.controller` with k1 = K, k2 = P when h_B = Jω + A h_a;
+it differs by the tracking feed-forward J(−ω × ω_r) and by compensating the
+gyroscopic torque from the model rather than from the measured h_B.
+
+Linearised about δσ = 0 (σ̇ ≈ ω/4), each axis obeys
+σ̈ + (P/J) σ̇ + K/(4J) σ = 0: ω_n = √(K/(4J)), ζ = P/√(K J).
+"""
+from .controller import ControlOutput, rate_error, slew_time_estimate
+from .mrp import principal_angle, relative_mrp
+from .vec import cross, matvec
+
+
+def mrp_feedback_control(body, K, P, sigma, omega, h_wheel, sigma_ref, omega_ref=(0.0, 0.0, 0.0),
+                         ext_torque=(0.0, 0.0, 0.0), torque_max=0.0, saturate=False):
+    """Wheel torques of the MRP feedback law with gyroscopic compensation.
+
+    Parameters
+    ----------
+    body : WheelBody
+        The controller's model of the spacecraft, from
+        :func:`orbatt_core.attitude.make_wheel_body` with ``need_axis_inverse``.
+    K : float
+        [N m] attitude (proportional) gain.
+    P : float
+        [N m s] rate (derivative) gain.
+    sigma : sequence of 3 float
+        [-] measured σ_B/N.
+    omega : sequence of 3 float
+        [rad/s] measured ω_B/N in B.
+    h_wheel : sequence of 3 float
+        [N m s] wheel axial momenta h_a.
+    sigma_ref : sequence of 3 float
+        [-] σ_R/N.
+    omega_ref : sequence of 3 float
+        [rad/s] ω_R/N in R, assumed constant.
+    ext_torque : sequence of 3 float
+        [N m] estimate of the external torque g_e in B (compensated).
+    torque_max : float
+        [N m] per-wheel limit: used by the slew estimate and, when
+        ``saturate``, to clip each g_a.
+    saturate : bool
+        Clip each wheel torque to ±torque_max.
+
+    Returns
+    -------
+    ControlOutput
+        g_a [N m], σ_B/R, its principal angle [rad] and the bang-bang slew
+        estimate [s] (paper eq. 34), as for the Lyapunov controller.
+    """
+    ds = relative_mrp(sigma, sigma_ref)
+    dw = rate_error(ds, omega, omega_ref)
+    w = omega
+    # ω × (Jω + A h_a): gyroscopic torque from the controller's model
+    Jw = matvec(body.J, w)
+    Ah = matvec(body.axis, h_wheel)
+    gyro = cross(w, (Jw[0] + Ah[0], Jw[1] + Ah[1], Jw[2] + Ah[2]))
+    # J(ω̇_r − ω × ω_r) with ω̇_r = 0, ω_r = ω − δω = [BR]ω_R
+    wr = (w[0] - dw[0], w[1] - dw[1], w[2] - dw[2])
+    if wr[0] == 0.0 and wr[1] == 0.0 and wr[2] == 0.0:
+        ff = (0.0, 0.0, 0.0)
+    else:
+        ff = matvec(body.J, cross(wr, w))      # −J(ω × ω_r) = J(ω_r × ω)
+    # −L = K δσ + P δω − ff − gyro + g_e, and g_a = A⁻¹(−L)
+    minus_L = tuple(K * ds[k] + P * dw[k] - ff[k] - gyro[k] + ext_torque[k] for k in range(3))
+    g = matvec(body.Ainv, minus_L)
+    if saturate and torque_max > 0.0:
+        g = tuple(max(-torque_max, min(torque_max, x)) for x in g)
+    phi = principal_angle(ds)
+    t_slew = slew_time_estimate(phi, body.i_max, torque_max) if torque_max > 0.0 else 0.0
+    return ControlOutput(g, ds, phi, t_slew)

@@ -1,0 +1,151 @@
+"""``orbatt`` — the project's one command line tool.
+
+    orbatt build                      build fmus/*.fmu from fmu_sources/
+    orbatt run SCENARIO [options]     run a scenario, write CSV, manifest, figures
+    orbatt plot OUT_DIR               (re)draw the figures of a finished run
+    orbatt check FMU [--role ROLE]    check an FMU against a role contract and fmpy's validation
+"""
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import OrbattError
+
+
+def _cmd_build(args):
+    from .build import MODELS, build_all
+    build_all(models=args.models or MODELS, force=args.force)
+    return 0
+
+
+def _parse_fmu_overrides(items):
+    out = {}
+    for it in items or ():
+        if "=" not in it:
+            raise OrbattError(f"--fmu {it!r}: expected INSTANCE=path.fmu, e.g. --fmu chaser=my_orbit.fmu")
+        k, v = it.split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
+
+
+def _resolve_scenario(name):
+    p = Path(name)
+    if p.is_file():
+        return p
+    from .build import ROOT
+    for cand in (ROOT / "scenarios" / name, ROOT / "scenarios" / f"{name}.toml"):
+        if cand.is_file():
+            return cand
+    return p   # load_scenario reports it as not found
+
+
+def _cmd_run(args):
+    from .run import run_scenario
+    scen = _resolve_scenario(args.scenario)
+    out = Path(args.out) if args.out else Path("out") / scen.stem
+    m = run_scenario(scen, out, algorithm=args.algorithm, overrides=args.set,
+                     fmu_overrides=_parse_fmu_overrides(args.fmu), backend=args.backend,
+                     progress=not args.no_progress and sys.stderr.isatty() or args.progress,
+                     plot=not args.no_plot)
+    s = m.get("summary", {})
+    print(f"results in {out}/ (results.csv, events.csv, manifest.json"
+          + (", figures" if m.get("figures") else "") + ")")
+    print(f"simulated {s.get('simulated_time_s', 0):.0f} s in {m['wall_time_s']:.1f} s wall "
+          f"({s.get('sim_seconds_per_wall_second') or 0:.0f}x real time); "
+          f"firings {s.get('firings')}, failed checks {s.get('failed_checks')}, "
+          f"ΔV {s.get('delta_v_m_s', 0):.4f} m/s")
+    if "final_rel_pos_m" in s:
+        conv = s.get("convergence_orbit")
+        print(f"final |relative position| {s['final_rel_pos_m']:.3f} m; "
+              + (f"below {s['converged_below_m']:g} m from orbit {conv:.2f} on" if conv is not None
+                 else f"not converged below {s['converged_below_m']:g} m"))
+    return 0
+
+
+def _cmd_plot(args):
+    from .plots import plot_run
+    for p in plot_run(Path(args.out_dir)):
+        print(p)
+    return 0
+
+
+def _cmd_check(args):
+    from fmpy.validation import validate_fmu
+    from .contracts import check_fmu_file
+    from .fmu import read_description
+    path = Path(args.fmu)
+    read_description(path)
+    problems = [f"fmpy validation: {p}" for p in validate_fmu(str(path))]
+    role, role_problems = check_fmu_file(path, args.role)
+    if args.role is None:
+        print(f"{path}: best-matching role: {role}")
+    problems += [f"role '{role}': {p}" for p in role_problems]
+    if problems:
+        for p in problems:
+            print(f"{path}: {p}")
+        return 1
+    print(f"{path}: OK: passes fmpy validation and the '{role}' role contract")
+    return 0
+
+
+def make_parser():
+    p = argparse.ArgumentParser(
+        prog="orbatt",
+        description="Coupled orbit and attitude control of spacecraft as a co-simulation of "
+                    "FMI 2.0 FMUs (Lennox 2003). Start with: orbatt run paper_coupled",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="Scenarios are TOML files; see scenarios/ and the README.")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+
+    b = sub.add_parser("build", help="build fmus/<Model>.fmu from fmu_sources/ (only what changed)")
+    b.add_argument("models", nargs="*", help="models to build (default: all)")
+    b.add_argument("--force", action="store_true", help="rebuild even when up to date")
+    b.set_defaults(func=_cmd_build)
+
+    r = sub.add_parser("run", help="run a scenario and write results.csv, events.csv, manifest.json and figures",
+                       description="Run a scenario. SCENARIO is a TOML file or the name of one in scenarios/ "
+                                   "(e.g. paper_coupled).")
+    r.add_argument("scenario", metavar="SCENARIO")
+    r.add_argument("--out", metavar="DIR", help="output folder (default: out/<scenario>)")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario value, e.g. --set run.orbits=2 --set guidance.k_n=0.1")
+    r.add_argument("--algorithm", choices=["paper", "fixed-step"], help="master algorithm (default: the scenario's)")
+    r.add_argument("--fmu", action="append", default=[], metavar="INSTANCE=PATH",
+                   help="use another FMU for one instance, e.g. --fmu chaser=my_orbit.fmu")
+    r.add_argument("--backend", choices=["fmi", "core"], default="fmi",
+                   help="fmi: run the FMUs (default); core: call the physics core directly (reference)")
+    r.add_argument("--no-plot", action="store_true", help="do not draw figures")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--progress", action="store_true", help="show the progress bar even when not on a terminal")
+    r.set_defaults(func=_cmd_run)
+
+    pl = sub.add_parser("plot", help="draw the figures of a run folder")
+    pl.add_argument("out_dir", metavar="OUT_DIR")
+    pl.set_defaults(func=_cmd_plot)
+
+    c = sub.add_parser("check", help="check an FMU: fmpy validation and a role contract")
+    c.add_argument("fmu", metavar="FMU")
+    c.add_argument("--role", choices=["orbit", "guidance", "attitude", "controller"],
+                   help="role to check against (default: infer the best match)")
+    c.set_defaults(func=_cmd_check)
+    return p
+
+
+def main(argv=None):
+    parser = make_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return args.func(args)
+    except OrbattError as exc:
+        print(f"orbatt: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("orbatt: interrupted; results written so far are kept", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

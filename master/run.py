@@ -1,0 +1,141 @@
+"""Run a scenario: system + algorithm + recorder + manifest, with progress and clean-up."""
+import math
+import time
+from pathlib import Path
+
+from .algorithms import ALGORITHMS, end_time, target_period
+from .errors import OrbattError, ScenarioError
+from .results import Recorder, now, package_versions, write_manifest
+from .scenario import load_scenario
+from .system import open_system
+
+#: [m] |relative position| below which the chaser counts as converged.
+CONVERGED_M = 10.0
+
+
+def _progress_bar(sc, enabled):
+    """A tqdm bar over simulated orbits (or seconds for attitude-only runs)."""
+    if not enabled:
+        return None, (lambda t, events=None: None)
+    from tqdm import tqdm
+    if sc.run.mode == "attitude_only":
+        total, unit, scale = end_time(sc), "s", 1.0
+    else:
+        total, unit, scale = sc.run.orbits, "orbit", 1.0 / target_period(sc)
+    bar = tqdm(total=round(total, 3), unit=unit, desc=sc.name, leave=True,
+               bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} {unit}s [{elapsed}<{remaining}{postfix}]")
+    state = {"last": 0.0}
+
+    def update(t, events=None):
+        x = min(total, t * scale)
+        if x - state["last"] >= total / 400 or x >= total:
+            bar.update(x - state["last"])
+            state["last"] = x
+            if events is not None:
+                bar.set_postfix_str(events, refresh=False)
+    return bar, update
+
+
+def convergence(results_csv, threshold=CONVERGED_M):
+    """(time [s] after which |relative position| stays below threshold or None, final |rel| [m])."""
+    import csv
+    last_above, first_after, final = 0.0, None, None
+    with open(results_csv, newline="") as f:
+        for row in csv.DictReader(f):
+            if not row.get("rel_pos_radial_m"):
+                continue
+            t = float(row["time"])
+            r = math.sqrt(sum(float(row[c]) ** 2 for c in ("rel_pos_radial_m", "rel_pos_along_m", "rel_pos_cross_m")))
+            final = r
+            if r >= threshold:
+                last_above, first_after = t, None
+            elif first_after is None:
+                first_after = t
+    return first_after, final
+
+
+def run_scenario(scenario, out_dir, algorithm=None, overrides=(), fmu_overrides=None, backend="fmi",
+                 progress=True, plot=True):
+    """Run a scenario file (or a loaded Scenario) and write results into out_dir.
+
+    Returns the manifest dictionary. Raises :class:`OrbattError` subclasses with
+    one-line messages; KeyboardInterrupt is re-raised after everything is written.
+    """
+    sc = load_scenario(scenario, overrides) if not hasattr(scenario, "run") else scenario
+    if algorithm:
+        if algorithm not in ALGORITHMS:
+            raise ScenarioError(f"--algorithm {algorithm!r}: known algorithms are {', '.join(ALGORITHMS)}")
+        sc = sc.replace(run=sc.run.__class__(**{**sc.run.__dict__, "algorithm": algorithm}))
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    manifest = {"scenario_file": sc.source, "scenario": sc.to_dict(), "algorithm": sc.run.algorithm,
+                "backend": backend, "fmu_overrides": dict(fmu_overrides or {}),
+                "versions": package_versions(), "start": now(), "end": None,
+                "finished": False, "interrupted": False, "error": None}
+    write_manifest(out, manifest)
+    wall0 = time.perf_counter()
+    system = None
+    rec = None
+    bar = None
+    try:
+        system = open_system(sc, fmu_overrides, backend=backend)
+        manifest["fmus"] = system.fmu_info
+        manifest["parameters_not_in_fmu"] = system.skipped_parameters
+        write_manifest(out, manifest)
+        rec = Recorder(out, system.has_orbits, system.has_attitude, sc.spacecraft.mass_kg)
+        bar, update = _progress_bar(sc, progress)
+
+        def prog(t):
+            e = rec.events
+            update(t, f"fired {e['fire_start']}, failed checks {e['check_fail']}")
+        algo = ALGORITHMS[sc.run.algorithm](sc, rec, prog)
+        outcome = algo.run(system)
+        manifest["finished"] = True
+    except KeyboardInterrupt:
+        manifest["interrupted"] = True
+        raise
+    except OrbattError as exc:
+        manifest["error"] = str(exc)
+        raise
+    except Exception as exc:
+        manifest["error"] = f"{type(exc).__name__}: {exc}"
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+        if rec is not None:
+            rec.close()
+        try:
+            if system is not None:
+                system.close()
+        finally:
+            wall = time.perf_counter() - wall0
+            manifest["end"] = now()
+            manifest["wall_time_s"] = wall
+            if rec is not None:
+                manifest["rows"] = rec.rows
+                manifest["events"] = rec.events
+            if manifest["finished"]:
+                sim_t = outcome.t
+                manifest["summary"] = summary = {
+                    "simulated_time_s": sim_t,
+                    "sim_seconds_per_wall_second": sim_t / wall if wall > 0 else None,
+                    "delta_v_m_s": outcome.delta_v,
+                    "burn_time_s": outcome.burn_time,
+                    "firings": rec.events["fire_start"],
+                    "failed_checks": rec.events["check_fail"],
+                    "max_pointing_error_at_firing_deg": math.degrees(outcome.max_fire_error),
+                    "firings_above_limit": outcome.fire_above_limit,
+                }
+                if system.has_orbits:
+                    t_conv, final = convergence(out / "results.csv")
+                    summary["converged_below_m"] = CONVERGED_M
+                    summary["convergence_time_s"] = t_conv
+                    summary["convergence_orbit"] = None if t_conv is None else t_conv / target_period(sc)
+                    summary["final_rel_pos_m"] = final
+            write_manifest(out, manifest)
+    if plot:
+        from .plots import plot_run
+        manifest["figures"] = [str(p) for p in plot_run(out)]
+        write_manifest(out, manifest)
+    return manifest
