@@ -146,6 +146,10 @@ class FMISystem:
             if errs:
                 problems.append(f"FMU '{inst}' ({path}) does not fill role "
                                 f"'{INSTANCE_ROLES[inst]}': " + "; ".join(errs))
+            have = {v.name for v in md.modelVariables}
+            for var in sc.parameters.get(inst, {}):
+                if var not in have:
+                    problems.append(f"parameters.{inst}.{var}: FMU '{inst}' ({path.name}) has no variable {var}")
             paths[inst], mds[inst] = path, md
         if problems:
             raise FMUError(" | ".join(problems))

@@ -1,0 +1,139 @@
+"""System tier: the orbatt command line — help, bad input, interruption, figures.
+
+Every bad input must give exit code 1 and one line naming the file, field,
+FMU or variable, never a traceback.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.system
+
+ROOT = Path(__file__).resolve().parents[2]
+ORBATT = [sys.executable, "-m", "master.cli"]
+
+
+def orbatt(*args, cwd=None, timeout=300):
+    return subprocess.run(ORBATT + [str(a) for a in args], capture_output=True, text=True,
+                          cwd=cwd or ROOT, timeout=timeout)
+
+
+def one_line_error(res, *fragments):
+    assert res.returncode == 1, (res.returncode, res.stdout, res.stderr)
+    err = res.stderr.strip().splitlines()
+    assert len(err) == 1, res.stderr
+    assert "Traceback" not in res.stderr
+    assert err[0].startswith("orbatt: error: ")
+    for f in fragments:
+        assert f in err[0], (f, err[0])
+    return err[0]
+
+
+def test_help_lists_every_subcommand():
+    res = orbatt("--help")
+    assert res.returncode == 0
+    for cmd in ("build", "run", "plot", "check"):
+        assert cmd in res.stdout
+    res = orbatt("run", "--help")
+    assert res.returncode == 0 and "--set" in res.stdout and "--fmu" in res.stdout
+
+
+def test_malformed_toml_names_the_file(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\n[run\nmode = 1\n')
+    one_line_error(orbatt("run", bad), str(bad), "malformed TOML")
+
+
+def test_unknown_key_names_section_and_key(tmp_path):
+    bad = tmp_path / "typo.toml"
+    bad.write_text('[run]\nmdoe = "coupled"\n')
+    one_line_error(orbatt("run", bad), "typo.toml", "[run]", "mdoe")
+
+
+def test_wrong_type_names_the_field(tmp_path):
+    bad = tmp_path / "type.toml"
+    bad.write_text('[guidance]\nk_n = "fast"\n')
+    one_line_error(orbatt("run", bad), "guidance.k_n", "expected a number")
+
+
+@pytest.mark.parametrize("override, fragment", [
+    ("target.a_km=6000", "target.a_km"),          # perigee inside the Earth
+    ("target.e=1.2", "target.e"),                 # not elliptic
+    ("chaser.da_m=-1e7", "chaser.da_m"),
+    ("spacecraft.mass_kg=0", "spacecraft.mass_kg"),
+    ("run.attitude_step_s=-1", "run.attitude_step_s"),
+    ("guidance.nope=1", "nope"),
+])
+def test_non_physical_or_unknown_override_is_refused(override, fragment):
+    one_line_error(orbatt("run", "paper_coupled", "--set", override, "--no-plot"), fragment)
+
+
+def test_missing_fmu_is_named():
+    one_line_error(orbatt("run", "paper_coupled", "--fmu", "chaser=does_not_exist.fmu"), "does_not_exist.fmu")
+
+
+def test_fmu_in_the_wrong_role_is_refused_before_instantiation(tmp_path):
+    fmu = ROOT / "fmus" / "LyapunovMRPController.fmu"
+    line = one_line_error(orbatt("run", "paper_coupled", "--fmu", f"chaser={fmu}", "--out", tmp_path),
+                          "chaser", "role 'orbit'", "accel[1]", "r[1]", "v[3]")
+    man = json.loads((tmp_path / "manifest.json").read_text())
+    assert man["finished"] is False and "role 'orbit'" in man["error"]
+    assert "fmus" not in man       # nothing was instantiated
+    assert line
+
+
+def test_variable_that_does_not_exist_is_named():
+    one_line_error(orbatt("run", "paper_coupled", "--set", "parameters.chaser.thrust_gain=2"),
+                   "parameters.chaser.thrust_gain", "KeplerOrbit.fmu")
+
+
+def test_fmu_error_during_the_run_is_one_line(tmp_path):
+    # a circular orbit is outside the guidance's range of validity (1/e terms)
+    line = one_line_error(orbatt("run", "paper_guidance_only", "--set", "target.e=0", "--out", tmp_path,
+                                 "--no-plot"), "FMU 'guidance'", "eccentricity")
+    assert "NaN" not in line
+
+
+def test_check_reports_role_and_validation():
+    ok = orbatt("check", ROOT / "fmus" / "KeplerOrbit.fmu")
+    assert ok.returncode == 0 and "best-matching role: orbit" in ok.stdout
+    bad = orbatt("check", ROOT / "fmus" / "KeplerOrbit.fmu", "--role", "controller")
+    assert bad.returncode == 1 and "missing variable(s) sigma[1]" in bad.stdout
+
+
+def test_ctrl_c_keeps_results_and_marks_the_manifest(tmp_path):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    p = subprocess.Popen(ORBATT + ["run", "paper_coupled", "--out", str(tmp_path), "--no-plot"],
+                         cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    res = tmp_path / "results.csv"
+    while time.time() < deadline and not (res.is_file() and res.stat().st_size > 20000):
+        time.sleep(0.2)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130, (out, err)
+    assert "interrupted" in err and "Traceback" not in err
+    man = json.loads((tmp_path / "manifest.json").read_text())
+    assert man["interrupted"] is True and man["finished"] is False and man["end"]
+    lines = res.read_text().splitlines()
+    assert len(lines) > 100 and lines[0].startswith("time,")
+
+
+def test_run_and_plot_write_the_figures(tmp_path):
+    res = orbatt("run", "paper_coupled", "--set", "run.orbits=0.5", "--out", tmp_path)
+    assert res.returncode == 0, res.stderr
+    pngs = sorted(p.name for p in tmp_path.glob("*.png"))
+    for name in ("relative_position.png", "semi_major_axis.png", "thrust_magnitude.png",
+                 "thrust_direction.png", "mrp.png", "body_rates.png", "wheel_torques.png",
+                 "pointing_error.png"):
+        assert name in pngs
+    for p in tmp_path.glob("*.png"):
+        p.unlink()
+    res = orbatt("plot", tmp_path)
+    assert res.returncode == 0 and len(list(tmp_path.glob("*.png"))) == 8
