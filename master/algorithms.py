@@ -192,7 +192,16 @@ class PaperAlgorithm(_Base):
 
 
 class FixedStepAlgorithm(_Base):
-    """Gauss–Seidel, one communication step; thrust gated at every step by ε ≤ limit."""
+    """Gauss–Seidel, one communication step; thrust gated at every step by ε ≤ limit.
+
+    In the coupled mode the attitude check → thrust logic is the ``ThrustGate``
+    FMU (the same FMU other masters run from the SSP export): at each
+    communication point t = k·h the master passes the guidance command to the
+    gate at the sample instants (every ``guidance_period_s``; the gate holds it
+    in between), the current attitude, and connects the gate's σ_ref to the
+    controller and its gated acceleration to the chaser; then it steps the
+    orbits, the attitude loop and the gate from t to t + h.
+    """
     name = "fixed-step"
 
     def run(self, system):
@@ -210,29 +219,23 @@ class FixedStepAlgorithm(_Base):
         deadband = sc.guidance.deadband_m_s2
         n = math.ceil(self.t_end / h - 1e-9)
         u = ZERO3
-        nu = 0.0
         firing = False
         for k in range(n):
             t = k * h
-            if k % every_g == 0:
+            sample = k % every_g == 0
+            if sample:
                 u = system.guidance()
+            if ideal:
                 nu = norm(u)
-                if nu > deadband:
-                    self.u_dir = u
-                    if not ideal:
-                        system.set_sigma_ref(desired_attitude(system.sigma, self.T, u))
-                        self.rec.event(t, "slew_start", pointing_error(system.sigma, self.T, u),
-                                       system.slew_time())
-            if nu > deadband:
-                if ideal:
-                    eps, accel = 0.0, u
-                else:
-                    eps = pointing_error(system.sigma, self.T, u)
-                    accel = tuple(nu * x for x in thruster_axis_inertial(system.sigma, self.T)) \
-                        if eps <= self.limit else ZERO3
-                fire_now = eps <= self.limit
+                fire_now = nu > deadband
+                eps, accel = (0.0, u) if fire_now else (None, ZERO3)
             else:
-                eps, accel, fire_now = None, ZERO3, False
+                if sample:
+                    system.gate_command(u)
+                _, accel, eps, fire_now = system.gate_eval(t)
+                if sample and norm(u) > deadband:
+                    self.u_dir = u
+                    self.rec.event(t, "slew_start", eps, system.slew_time())
             if fire_now and not firing:
                 self.rec.event(t, "fire_start", eps)
             elif firing and not fire_now:
@@ -243,6 +246,7 @@ class FixedStepAlgorithm(_Base):
             system.orbit_step(t, h, accel)
             if not ideal:
                 system.attitude_step(t, h)
+                system.gate_step(t, h)
             if fire_now:
                 self.fire(t, accel, h, eps)
             if k % every_rec == 0:

@@ -1,5 +1,7 @@
 """Run a scenario: system + algorithm + recorder + manifest, with progress and clean-up."""
 import math
+import signal
+import threading
 import time
 from pathlib import Path
 
@@ -34,6 +36,39 @@ def _progress_bar(sc, enabled):
             if events is not None:
                 bar.set_postfix_str(events, refresh=False)
     return bar, update
+
+
+class _StopOnInterrupt:
+    """Ctrl-C sets a flag that the run checks between communication steps.
+
+    A KeyboardInterrupt raised at an arbitrary point could land inside an FMU's
+    embedded Python (pythonfmu turns that into fmi2Fatal and kills the instance);
+    deferring it to the master's own loop keeps every FMU freeable. A second
+    Ctrl-C interrupts at once.
+    """
+
+    def __init__(self):
+        self.requested = False
+        self._old = None
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def _handler(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def check(self):
+        if self.requested:
+            raise KeyboardInterrupt
+
+    def __exit__(self, *exc):
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+        return False
 
 
 def convergence(results_csv, threshold=CONVERGED_M):
@@ -77,7 +112,9 @@ def run_scenario(scenario, out_dir, algorithm=None, overrides=(), fmu_overrides=
     system = None
     rec = None
     bar = None
+    stopper = _StopOnInterrupt()
     try:
+        stopper.__enter__()
         system = open_system(sc, fmu_overrides, backend=backend)
         manifest["fmus"] = system.fmu_info
         manifest["parameters_not_in_fmu"] = system.skipped_parameters
@@ -86,6 +123,7 @@ def run_scenario(scenario, out_dir, algorithm=None, overrides=(), fmu_overrides=
         bar, update = _progress_bar(sc, progress)
 
         def prog(t):
+            stopper.check()
             e = rec.events
             update(t, f"fired {e['fire_start']}, failed checks {e['check_fail']}")
         algo = ALGORITHMS[sc.run.algorithm](sc, rec, prog)
@@ -101,6 +139,7 @@ def run_scenario(scenario, out_dir, algorithm=None, overrides=(), fmu_overrides=
         manifest["error"] = f"{type(exc).__name__}: {exc}"
         raise
     finally:
+        stopper.__exit__()
         if bar is not None:
             bar.close()
         if rec is not None:

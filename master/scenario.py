@@ -126,11 +126,11 @@ SECTIONS = {
 
 #: Instance name → role, in the order the master creates them.
 INSTANCE_ROLES = {"target": "orbit", "chaser": "orbit", "guidance": "guidance",
-                  "attitude": "attitude", "controller": "controller"}
+                  "attitude": "attitude", "controller": "controller", "gate": "gate"}
 
 #: Default FMU (project model name) for each instance.
 DEFAULT_FMUS = {"target": "KeplerOrbit", "chaser": "KeplerOrbit", "guidance": "NaaszHallGuidance",
-                "attitude": "WheelRigidBody", "controller": "LyapunovMRPController"}
+                "attitude": "WheelRigidBody", "controller": "LyapunovMRPController", "gate": "ThrustGate"}
 
 MODE_INSTANCES = {
     "coupled": ("target", "chaser", "guidance", "attitude", "controller"),
@@ -156,7 +156,11 @@ class Scenario:
 
     @property
     def instances(self):
-        return MODE_INSTANCES[self.run.mode]
+        """FMU instances of this scenario; the coupled fixed-step algorithm adds the thrust gate."""
+        names = MODE_INSTANCES[self.run.mode]
+        if self.run.mode == "coupled" and self.run.algorithm == "fixed-step":
+            names = names + ("gate",)
+        return names
 
     def to_dict(self):
         """Resolved values as plain data (for the manifest)."""

@@ -22,6 +22,7 @@ from pathlib import Path
 from orbatt_core import attitude as att_core
 from orbatt_core.controller import lyapunov_control
 from orbatt_core.elements import coe2rv
+from orbatt_core.gate import ThrustGateLogic
 from orbatt_core.guidance import Gains, naasz_hall
 from orbatt_core.kepler import propagate_with_accel, semi_major_axis
 from orbatt_core.mrp import to_short
@@ -72,6 +73,10 @@ def role_parameters(sc, instance):
                 "offset_a": g.offset_a_m, "offset_e": g.offset_e, "offset_i": g.offset_i_deg * D2R,
                 "offset_raan": g.offset_raan_deg * D2R, "offset_argp": g.offset_argp_deg * D2R,
                 "offset_theta": g.offset_theta_deg * D2R}
+    if instance == "gate":
+        sp, g = sc.spacecraft, sc.guidance
+        return {**_vec("thruster_axis", sp.thruster_axis_body), "pointing_limit": sp.pointing_limit_deg * D2R,
+                "sample_period": sc.run.guidance_period_s, "deadband": g.deadband_m_s2}
     a = sc.attitude
     common = {**_mat("inertia", a.inertia_kg_m2), **_vec("wheel_inertia", a.wheel_inertia_kg_m2),
               **_mat("wheel_axis", a.wheel_axis)}
@@ -217,6 +222,12 @@ class FMISystem:
             self._ctrl_set(y)
             self.sigma, self.omega = tuple(y[0:3]), tuple(y[3:6])
             self.wheel_torque = ZERO3
+        self.has_gate = "gate" in I
+        if self.has_gate:
+            self.gate_fmu = I["gate"]
+            self._gate_cmd = self.gate_fmu.setter(v3("accel_cmd"))
+            self._gate_sigma = self.gate_fmu.setter(v3("sigma"))
+            self._gate_get = self.gate_fmu.getter(v3("sigma_ref") + v3("accel") + ["pointing_error", "firing"])
 
     # -- orbits
     def orbit_step(self, t, h, accel):
@@ -253,6 +264,24 @@ class FMISystem:
         self.ctrl.do_step(t, h)
         self.wheel_torque = g
         self.sigma, self.omega = (y[0], y[1], y[2]), (y[3], y[4], y[5])
+
+    # -- thrust gate (fixed-step algorithm): guidance → gate → controller and chaser
+    def gate_command(self, u):
+        """Pass the guidance command to the gate (the gate samples and holds it)."""
+        self._gate_cmd(u)
+
+    def gate_eval(self, t):
+        """Gate outputs at t from the current attitude; σ_ref is passed on to the controller.
+
+        Returns (sigma_ref, accel [m/s², N], pointing error [rad], firing)."""
+        self._gate_sigma(self.sigma)
+        y = self._gate_get()
+        sref = (y[0], y[1], y[2])
+        self._ctrl_ref(sref)
+        return sref, (y[3], y[4], y[5]), y[6], y[7] > 0.5
+
+    def gate_step(self, t, h):
+        self.gate_fmu.do_step(t, h)
 
     def close(self):
         errors = []
@@ -298,6 +327,23 @@ class CoreSystem:
             self.omega = att_core.body_rate(self.body, self.h_b, self.h_a)
             self.sigma_ref = ZERO3
             self.wheel_torque = ZERO3
+        self.has_gate = "gate" in names
+        if self.has_gate:
+            p = role_parameters(sc, "gate")
+            self.gate = ThrustGateLogic((p["thruster_axis[1]"], p["thruster_axis[2]"], p["thruster_axis[3]"]),
+                                        p["pointing_limit"], p["sample_period"], p["deadband"])
+            self._u_cmd = ZERO3
+
+    def gate_command(self, u):
+        self._u_cmd = tuple(u)
+
+    def gate_eval(self, t):
+        sref, accel, eps, firing = self.gate.outputs(t, self._u_cmd, self.sigma)
+        self.sigma_ref = sref
+        return sref, accel, eps, firing
+
+    def gate_step(self, t, h):
+        pass
 
     def orbit_step(self, t, h, accel):
         self.chaser_rv = propagate_with_accel(*self.chaser_rv, accel, h, self.mu)
