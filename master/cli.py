@@ -80,11 +80,41 @@ def _cmd_check(args):
     if args.role is None:
         print(f"{path}: best-matching role: {role}")
     problems += [f"role '{role}': {p}" for p in role_problems]
+    from .pitfalls import pythonfmu_warnings
+    for w in pythonfmu_warnings(path):
+        print(f"{path}: warning: {w}")
     if problems:
         for p in problems:
             print(f"{path}: {p}")
         return 1
     print(f"{path}: OK: passes fmpy validation and the '{role}' role contract")
+    return 0
+
+
+def _cmd_sweep(args):
+    from .build import ROOT
+    from .sweep import run_sweep
+    if args.workers is not None and args.workers < 1:
+        raise OrbattError(f"--workers {args.workers}: must be >= 1")
+    camp = Path(args.campaign)
+    for cand in (ROOT / "campaigns" / args.campaign, ROOT / "campaigns" / f"{args.campaign}.toml"):
+        if not camp.is_file() and cand.is_file():
+            camp = cand
+    out = Path(args.out) if args.out else Path("out") / camp.stem
+    where = f"scheduler {args.scheduler}" if args.scheduler else "a local cluster"
+    print(f"campaign {camp} -> {out}/ on {where}", file=sys.stderr)
+    res = run_sweep(camp, out, workers=args.workers, scheduler=args.scheduler,
+                    progress=not args.no_progress and sys.stderr.isatty() or args.progress,
+                    plot=not args.no_plot, retry_failed=args.retry_failed,
+                    report=lambda msg: print(msg, file=sys.stderr))
+    print(f"{res['finished']} of {res['total']} samples finished ({res['ran']} run now, {res['skipped']} "
+          f"skipped as already finished), {res['failed']} failed; {res['wall_time_s']:.1f} s wall")
+    print(f"results in {out}/ (runs.csv, summary.csv, campaign.json, runs/<index>/"
+          + (", plots/" if res.get("figures") else "") + ")")
+    for m, st in res["summary"].items():
+        if st["n"]:
+            print(f"  {m:34s} mean {st['mean']:.6g}  p5 {st['p5']:.6g}  p50 {st['p50']:.6g}  "
+                  f"p95 {st['p95']:.6g}  (n={st['n']}" + (f", {st['missing']} without a value" if st["missing"] else "") + ")")
     return 0
 
 
@@ -128,6 +158,24 @@ def make_parser():
     c.add_argument("--role", choices=["orbit", "guidance", "attitude", "controller"],
                    help="role to check against (default: infer the best match)")
     c.set_defaults(func=_cmd_check)
+
+    sw = sub.add_parser("sweep", help="run a Monte Carlo or grid campaign of a scenario on Dask",
+                        description="Run a campaign file (TOML, see docs/sweep.md): samples of one scenario "
+                                    "with dispersed or gridded parameters, in parallel on dask.distributed. "
+                                    "Writes OUT/runs.csv (one row per sample, as each finishes), "
+                                    "OUT/summary.csv, OUT/plots/ and OUT/runs/<index>/. Rerunning into the "
+                                    "same OUT skips the samples already finished.")
+    sw.add_argument("campaign", metavar="CAMPAIGN", help="campaign TOML file")
+    sw.add_argument("--out", metavar="DIR", help="output folder (default: out/<campaign>)")
+    sw.add_argument("--workers", type=int, metavar="N",
+                    help="worker processes of the local cluster (default: the number of CPUs)")
+    sw.add_argument("--scheduler", metavar="ADDRESS",
+                    help="use a running dask scheduler (e.g. tcp://host:8786) instead of a local cluster")
+    sw.add_argument("--retry-failed", action="store_true", help="run again the samples that failed before")
+    sw.add_argument("--no-plot", action="store_true", help="do not draw the campaign figures")
+    sw.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sw.add_argument("--progress", action="store_true", help="show the progress bar even when not on a terminal")
+    sw.set_defaults(func=_cmd_sweep)
     return p
 
 

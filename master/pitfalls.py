@@ -1,0 +1,85 @@
+"""Warnings about the known pitfalls of pythonfmu FMUs in other FMI tools.
+
+``orbatt check`` prints these after fmpy's validation and the role check.
+They are warnings, not errors: the FMU may still run where the pitfall does
+not apply (e.g. a Python host that has numpy).
+"""
+import re
+import subprocess
+import zipfile
+from pathlib import Path
+
+from .fmu import read_description
+
+
+_SMOKE = r"""
+import sys
+from fmpy import read_model_description, extract
+from fmpy.fmi2 import FMU2Slave
+path = sys.argv[1]
+md = read_model_description(path)
+d = extract(path)
+s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
+              instanceName="check")
+s.instantiate(loggingOn=True)
+s.setupExperiment(startTime=0.0)
+s.enterInitializationMode()
+s.exitInitializationMode()
+s.terminate()
+s.freeInstance()
+print("instantiated")
+"""
+
+
+def _links_libpython(fmu_path):
+    """True/False: does the FMU's linux64 binary list libpython as a needed library (None: no binary)."""
+    with zipfile.ZipFile(fmu_path) as z:
+        libs = [n for n in z.namelist() if n.startswith("binaries/linux64/") and n.endswith(".so")]
+        if not libs:
+            return None
+        data = z.read(libs[0])
+    return re.search(rb"libpython3\.\d+", data) is not None
+
+
+def smoke_instantiate(fmu_path, python=None, timeout=120, env=None):
+    """Instantiate and initialise the FMU in a fresh Python process; (ok, last stderr line)."""
+    import sys
+    r = subprocess.run([python or sys.executable, "-c", _SMOKE, str(fmu_path)], capture_output=True,
+                       text=True, timeout=timeout, env=env)
+    ok = r.returncode == 0 and "instantiated" in r.stdout
+    tail = (r.stderr.strip().splitlines() or [""])[-1]
+    return ok, tail + " " + r.stdout.strip()
+
+
+def pythonfmu_warnings(fmu_path, python_check=True, env=None):
+    """List of warning lines for one FMU file."""
+    md = read_description(fmu_path)
+    out = []
+    cs = md.coSimulation
+    is_pythonfmu = (md.generationTool or "").lower().startswith("pythonfmu")
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
+    need_iu = [v.name for v in outputs if v.initial in (None, "calculated", "approx")]
+    if need_iu and not md.initialUnknowns:
+        out.append(f"{len(need_iu)} output(s) with initial 'calculated'/'approx' but no "
+                   f"ModelStructure/InitialUnknowns (pythonfmu writes none): e.g. {need_iu[0]}; "
+                   f"declare outputs with initial='exact' and a start value")
+    if cs is not None and cs.needsExecutionTool:
+        out.append("needsExecutionTool=\"true\": the FMU runs Python code in the host's Python "
+                   "interpreter (pythonfmu); the host needs Python with numpy")
+    reals = [v for v in md.modelVariables if v.type == "Real"]
+    no_unit = [v.name for v in reals if not v.unit and not (v.declaredType and v.declaredType.unit)
+               and not (v.description or "").startswith("[-]")]
+    if no_unit:
+        out.append(f"{len(no_unit)} Real variable(s) without a unit and not described as "
+                   f"dimensionless: {', '.join(no_unit[:6])}{' …' if len(no_unit) > 6 else ''}")
+    if is_pythonfmu and _links_libpython(fmu_path) is False:
+        out.append("the pythonfmu binary does not link libpython: it takes the Python C API from the "
+                   "host process. Python hosts (fmpy, ecospy, libcosimpy) work; a C/C++ host needs "
+                   "libpython3.x.so preloaded (LD_PRELOAD) and PYTHONHOME/PYTHONPATH set to an "
+                   "environment with numpy (docs/other_tools.md)")
+    if is_pythonfmu and python_check:
+        ok, detail = smoke_instantiate(fmu_path, env=env)
+        if not ok:
+            hint = " (numpy is not importable by the embedded interpreter)" if "numpy" in detail else ""
+            out.append(f"instantiating in a fresh Python process failed{hint}: {detail.strip()}")
+    return out
