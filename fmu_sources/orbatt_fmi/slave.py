@@ -8,23 +8,38 @@ from pythonfmu.variables import Boolean, Real
 
 from orbatt_core import CoreError, __version__ as CORE_VERSION
 
-#: SI base-unit exponents of every unit symbol our ports use (FMI 2.0 §2.2.2).
-UNIT_EXPONENTS = {
-    "m": {"m": 1},
-    "m/s": {"m": 1, "s": -1},
-    "m/s2": {"m": 1, "s": -2},
-    "m3/s2": {"m": 3, "s": -2},
-    "m2/s3": {"m": 2, "s": -3},
-    "1/s3": {"s": -3},
-    "s": {"s": 1},
-    "rad": {"rad": 1},
-    "rad/s": {"rad": 1, "s": -1},
-    "kg": {"kg": 1},
-    "kg.m2": {"kg": 1, "m": 2},
-    "N.m": {"kg": 1, "m": 2, "s": -2},
-    "N.m.s": {"kg": 1, "m": 2, "s": -1},
-    "N": {"kg": 1, "m": 1, "s": -2},
+#: SI base-unit exponents of the unit symbols ports may use (FMI 2.0 §2.2.2 BaseUnit).
+_SYMBOLS = {
+    "m": {"m": 1}, "s": {"s": 1}, "kg": {"kg": 1}, "rad": {"rad": 1}, "A": {"A": 1}, "K": {"K": 1},
+    "N": {"kg": 1, "m": 1, "s": -2}, "J": {"kg": 1, "m": 2, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3},
 }
+
+
+def unit_exponents(unit):
+    """Base-unit exponents of a unit written as ``a.b2/c.d3`` (e.g. ``N.m.s``, ``m3/s2``, ``1/s``)."""
+    import re
+    out = {}
+    num, _, den = unit.partition("/")
+    for sign, part in ((1, num), (-1, den)):
+        for tok in filter(None, part.split(".")):
+            if tok == "1":
+                continue
+            m = re.fullmatch(r"([A-Za-z]+)(-?\d*)", tok)
+            if not m or m.group(1) not in _SYMBOLS:
+                raise ValueError(f"unit {unit!r}: unknown symbol {tok!r} (known: {', '.join(_SYMBOLS)})")
+            p = int(m.group(2) or 1) * sign
+            for base, e in _SYMBOLS[m.group(1)].items():
+                out[base] = out.get(base, 0) + e * p
+    return {k: e for k, e in out.items() if e}
+
+
+class _Exponents(dict):
+    def __missing__(self, unit):
+        return unit_exponents(unit)
+
+
+#: unit symbol -> base-unit exponents (computed on demand for any unit of the form above)
+UNIT_EXPONENTS = _Exponents()
 
 _CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
               "output": Fmi2Causality.output}
@@ -74,6 +89,7 @@ class PortSlave(Fmi2Slave):
         self._dirty = True
         self._ready = False
         self._failed = None
+        self._init_failed = None
         self._vec_ix = {}
         # outputs computed only when read (LAZY_OUTPUTS vector names), e.g. diagnostics
         self._lazy_vrs = frozenset(i for i, p in enumerate(self.PORTS)
@@ -138,8 +154,14 @@ class PortSlave(Fmi2Slave):
         """Outputs listed in LAZY_OUTPUTS, from the current state."""
 
     # ------------------------------------------------------------ FMI life cycle
+    # No exception may leave a method called by pythonfmu: pythonfmu 0.7's
+    # PySlaveInstance::handle_py_exception releases the slave's class, instance and
+    # log queue (cleanPyObject) and the destructor releases them again, which corrupts
+    # the host interpreter (later segfaults in any FMU of the process). Errors are
+    # logged with fmi2Error status and reported through do_step's return value.
     def _fail(self, exc):
-        msg = f"{self.modelName} '{self.instance_name}': {exc}"
+        what = exc if isinstance(exc, CoreError) else f"internal error {type(exc).__name__}: {exc}"
+        msg = f"{self.modelName} '{self.instance_name}': {what}"
         self.log(msg, Fmi2Status.error)
         return msg
 
@@ -148,14 +170,22 @@ class PortSlave(Fmi2Slave):
             self.setup()
             self._ready = True
             self._refresh()
-        except CoreError as exc:
-            # pythonfmu offers no error status here: raise with the one-line message.
-            raise CoreError(self._fail(exc)) from None
+        except Exception as exc:
+            # pythonfmu has no error status here and raising is unsafe (see _fail):
+            # log the one-line message now and fail every fmi2DoStep with it.
+            self._ready = False
+            self._init_failed = self._fail(exc)
 
     def _refresh(self):
         if self.FEEDTHROUGH and self._dirty:
-            self.compute()
-            self._check_outputs()
+            saved = [(i, self.v[i]) for i in self._output_vrs]
+            try:
+                self.compute()
+                self._check_outputs()
+            except Exception:
+                for i, x in saved:      # keep the last valid outputs, never NaN
+                    self.v[i] = x
+                raise
         self._dirty = False
 
     def _check_outputs(self):
@@ -165,8 +195,9 @@ class PortSlave(Fmi2Slave):
                 raise CoreError(f"output {self.PORTS[i].name} is not finite")
 
     def do_step(self, current_time, step_size):
-        if self._failed:
-            self.log(self._failed, Fmi2Status.error)
+        failed = self._init_failed or self._failed
+        if failed:
+            self.log(failed, Fmi2Status.error)
             return False
         try:
             self.advance(current_time, step_size)
@@ -176,7 +207,7 @@ class PortSlave(Fmi2Slave):
                 self._dirty = True
             else:
                 self._check_outputs()
-        except CoreError as exc:
+        except Exception as exc:
             self._fail(exc)
             return False
         return True
@@ -185,7 +216,7 @@ class PortSlave(Fmi2Slave):
         if self._dirty and self._ready and self.FEEDTHROUGH:
             try:
                 self._refresh()
-            except CoreError as exc:
+            except Exception as exc:
                 # pythonfmu turns an exception here into fmi2Fatal and drops its text, so:
                 # log the error (fmi2Error category), keep the last valid outputs (never NaN)
                 # and fail the next fmi2DoStep with the same message.
