@@ -16,12 +16,14 @@ With δσ = σ_B/R, ω_r = [BR]ω_R/N (in B) and δω = ω − ω_r, require
 
     L = −K δσ − P δω + J(ω̇_r − ω × ω_r) + ω × (Jω + A h_a) − g_e,
 
-which gives the closed loop  J (ᴮd/dt δω) = −K δσ − P δω  and, with
-V = ½ δωᵀ J δω + 2K ln(1 + δσᵀδσ),  V̇ = −P |δω|² ≤ 0 (global asymptotic
-stability of δσ = 0 for K, P > 0). Clipping g_a to ±torque_max
-(``saturate``) voids that guarantee; the tests check convergence with it. The wheel torques follow as
+and command the wheel torques
 
     g_a = −A⁻¹ L.
+
+This gives the closed loop  J (ᴮd/dt δω) = −K δσ − P δω  and, with
+V = ½ δωᵀ J δω + 2K ln(1 + δσᵀδσ),  V̇ = −P |δω|² ≤ 0 (global asymptotic
+stability of δσ = 0 for K, P > 0). Clipping g_a to ±torque_max
+(``saturate``) voids that guarantee; the tests check convergence with it.
 
 The role's inputs carry no reference acceleration: ω_R/N is taken as
 constant (ω̇_r = 0 in N), which is exact for rest-to-rest slews and
@@ -36,10 +38,15 @@ gyroscopic torque from the model rather than from the measured h_B.
 
 Linearised about δσ = 0 (σ̇ ≈ ω/4), each axis obeys
 σ̈ + (P/J) σ̇ + K/(4J) σ = 0: ω_n = √(K/(4J)), ζ = P/√(K J).
+The FMU's default gains K = 1 N m, P = 1.5 N m s give, on the SPEC §4 inertia
+(principal J ≈ 1.48 … 2.03 kg m²), ω_n ≈ 0.35 … 0.41 rad/s and ζ ≈ 1.05 … 1.23
+(just over-damped), with a fastest rate pole P/J ≈ 1 rad/s that a 0.5 s
+communication step samples comfortably.
 """
 from .controller import ControlOutput, rate_error, slew_time_estimate
+from .errors import NonFiniteError
 from .mrp import principal_angle, relative_mrp
-from .vec import cross, matvec
+from .vec import all_finite, cross, matvec
 
 
 def mrp_feedback_control(body, K, P, sigma, omega, h_wheel, sigma_ref, omega_ref=(0.0, 0.0, 0.0),
@@ -78,6 +85,11 @@ def mrp_feedback_control(body, K, P, sigma, omega, h_wheel, sigma_ref, omega_ref
     ControlOutput
         g_a [N m], σ_B/R, its principal angle [rad] and the bang-bang slew
         estimate [s] (paper eq. 34), as for the Lyapunov controller.
+
+    Raises
+    ------
+    NonFiniteError
+        An input is NaN or infinite (so g_a would be).
     """
     ds = relative_mrp(sigma, sigma_ref)
     dw = rate_error(ds, omega, omega_ref)
@@ -95,6 +107,10 @@ def mrp_feedback_control(body, K, P, sigma, omega, h_wheel, sigma_ref, omega_ref
     # −L = K δσ + P δω − ff − gyro + g_e, and g_a = A⁻¹(−L)
     minus_L = tuple(K * ds[k] + P * dw[k] - ff[k] - gyro[k] + ext_torque[k] for k in range(3))
     g = matvec(body.Ainv, minus_L)
+    if not all_finite(g):
+        # before clipping, which would turn NaN into ±torque_max
+        raise NonFiniteError("wheel torque is not finite: a controller input (sigma, omega, h_wheel, "
+                             "sigma_ref, omega_ref or ext_torque) is NaN or infinite")
     if saturate and torque_max > 0.0:
         g = tuple(max(-torque_max, min(torque_max, x)) for x in g)
     phi = principal_angle(ds)

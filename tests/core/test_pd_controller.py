@@ -11,7 +11,8 @@ import random
 import numpy as np
 import pytest
 
-from orbatt_core import SingularMatrixError, attitude
+from conftest import ref_dcm
+from orbatt_core import NonFiniteError, SingularMatrixError, attitude
 from orbatt_core.controller import lyapunov_control, slew_time_estimate
 from orbatt_core.interfaces import I3, MRP_FEEDBACK_CONTROLLER, PAPER_INERTIA
 from orbatt_core.mrp import mrp_rate, prv_to_mrp, to_short
@@ -139,3 +140,12 @@ def test_singular_wheel_axes_are_refused():
     with pytest.raises(SingularMatrixError, match="wheel_axis"):
         attitude.make_wheel_body(PAPER_INERTIA, (0.005,) * 3, ((1, 0, 1), (0, 1, 0), (0, 0, 0)),
                                  need_axis_inverse=True)
+
+
+@pytest.mark.parametrize("where", ["sigma", "omega", "h_wheel", "sigma_ref", "omega_ref", "ext_torque"])
+def test_non_finite_input_is_an_error_not_a_clipped_torque(paper_body, where):
+    args = dict(sigma=SIGMA0, omega=OMEGA0, h_wheel=(0.0,) * 3, sigma_ref=(0.0,) * 3,
+                omega_ref=(0.0,) * 3, ext_torque=(0.0,) * 3)
+    args[where] = (math.nan, 0.0, 0.0)
+    with pytest.raises(NonFiniteError, match="not finite"):
+        mrp_feedback_control(paper_body, K, P, torque_max=TORQUE_MAX, saturate=True, **args)

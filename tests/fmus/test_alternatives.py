@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from conftest import MU, TARGET_ELEMENTS as TARGET
 from master.build import build_fmu
-from orbatt_core.constants import J2_EARTH, MU_EARTH, R_EARTH
+from orbatt_core.constants import J2_EARTH, R_EARTH
 from orbatt_core.controller import slew_time_estimate
 from orbatt_core.cowell import acceleration
 from orbatt_core.elements import coe2rv, rv2coe
@@ -24,8 +25,7 @@ pytestmark = pytest.mark.fmus
 
 ALTERNATIVES = {"CowellJ2Orbit": "orbit", "MRPFeedbackController": "controller"}
 NEEDED = ("CowellJ2Orbit", "MRPFeedbackController", "KeplerOrbit", "LyapunovMRPController", "WheelRigidBody")
-TARGET = (6823e3, 0.01, math.radians(28.0), math.radians(135.0), math.radians(90.0), 0.0)
-PERIOD = 2.0 * math.pi * math.sqrt(TARGET[0] ** 3 / MU_EARTH)
+PERIOD = 2.0 * math.pi * math.sqrt(TARGET[0] ** 3 / MU)
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +50,7 @@ def fmu_extracted(built, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def target_state():
-    r, v = coe2rv(TARGET, MU_EARTH)
+    r, v = coe2rv(TARGET, MU)
     return r, v
 
 
@@ -92,7 +92,7 @@ def test_cowell_two_body_matches_kepler_fmu_over_15_orbits(load_fmu, target_stat
         cowell.fmu.doStep(k * h, h)
         kepler.fmu.doStep(k * h, h)
         r = cowell.get("r")
-        exact, _ = kepler_propagate(r0, v0, (k + 1) * h, MU_EARTH)
+        exact, _ = kepler_propagate(r0, v0, (k + 1) * h, MU)
         worst_exact = max(worst_exact, float(np.linalg.norm(r - exact)))
         worst_fmu = max(worst_fmu, float(np.linalg.norm(r - kepler.get("r"))))
     assert worst_exact < 1.0, f"max |r - r_kepler| = {worst_exact:.3g} m"
@@ -108,10 +108,10 @@ def test_cowell_raan_regression_matches_secular_j2_rate(load_fmu, target_state):
     raan = [TARGET[3]]
     for k in range(n):
         fmu.fmu.doStep(k * h, h)
-        raan.append(rv2coe(fmu.get("r"), fmu.get("v"), MU_EARTH).raan)
+        raan.append(rv2coe(fmu.get("r"), fmu.get("v"), MU).raan)
     slope = np.polyfit(np.arange(n + 1) * h, np.unwrap(raan), 1)[0]
     a, e, i = TARGET[:3]
-    expected = -1.5 * math.sqrt(MU_EARTH / a ** 3) * J2_EARTH * (R_EARTH / (a * (1 - e * e))) ** 2 * math.cos(i)
+    expected = -1.5 * math.sqrt(MU / a ** 3) * J2_EARTH * (R_EARTH / (a * (1 - e * e))) ** 2 * math.cos(i)
     assert abs(slope / expected - 1.0) < 0.01, f"{slope:.6e} vs {expected:.6e} rad/s"
 
 
@@ -124,7 +124,7 @@ def test_cowell_held_thrust_is_continuous_over_the_step(load_fmu, target_state):
     fmu.fmu.doStep(0.0, 500.0)                 # one long step: impulses would be far off
 
     def f(_, y):
-        return [*y[3:], *acceleration(y[:3], MU_EARTH, J2_EARTH, R_EARTH, tuple(thrust))]
+        return [*y[3:], *acceleration(y[:3], MU, J2_EARTH, R_EARTH, tuple(thrust))]
 
     ref = solve_ivp(f, (0.0, 500.0), np.r_[r0, v0], method="DOP853", rtol=1e-13, atol=1e-9)
     assert np.linalg.norm(fmu.get("r") - ref.y[:3, -1]) < 1e-3
@@ -208,3 +208,15 @@ def test_pd_controller_refuses_singular_wheel_axes(load_fmu):
     with pytest.raises(FMICallException):
         ctrl.init(wheel_axis=np.array([[1.0, 0.0, 1.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]]))
     assert any("singular" in m for m in ctrl.messages(min_status=3))
+
+
+def test_pd_controller_non_finite_input_fails_instead_of_clipping(load_fmu):
+    from fmpy.fmi1 import FMICallException
+    ctrl = load_fmu("MRPFeedbackController")
+    ctrl.init()
+    ctrl.set(omega=(math.nan, 0.0, 0.0))
+    torque = ctrl.get("wheel_torque")
+    assert np.all(np.isfinite(torque))                       # never a NaN on the bus
+    assert any("not finite" in m for m in ctrl.messages(min_status=3))
+    with pytest.raises(FMICallException):
+        ctrl.fmu.doStep(0.0, 0.5)
