@@ -16,7 +16,8 @@ FMU_DIR = ROOT / "fmus"
 PROJECT_PACKAGES = ("orbatt_core", "orbatt_fmi")
 
 #: Models built by `orbatt build`, in build order.
-MODELS = ("KeplerOrbit", "NaaszHallGuidance", "WheelRigidBody", "LyapunovMRPController", "CowellJ2Orbit", "MRPFeedbackController")
+MODELS = ("KeplerOrbit", "NaaszHallGuidance", "WheelRigidBody", "LyapunovMRPController", "CowellJ2Orbit", "MRPFeedbackController",
+          "ThrustGate")
 
 
 def _inputs(model, sources):

@@ -247,3 +247,35 @@ MODELS_BY_ROLE = {
     "attitude": ("WheelRigidBody",),
     "controller": ("LyapunovMRPController", "MRPFeedbackController"),
 }
+
+
+# ------------------------------------------------------------------ thrust gate
+# The attitude check -> thrust coupling of the fixed-step algorithm (SPEC §3) as an
+# FMU, so that masters that only pass signals (ecospy, libcosim, SSP tools) can run
+# the coupled system. Logic: orbatt_core.gate.ThrustGateLogic.
+import math as _math  # noqa: E402  (appended section)
+
+THRUST_GATE = (
+    vector("thruster_axis", "parameter", "", "thruster axis T in B (need not be unit)", (1.0, 0.0, 0.0))
+    + scalar("pointing_limit", "parameter", "rad", "pointing limit: thrust only while the pointing error is at most this",
+             _math.radians(5.0))
+    + scalar("sample_period", "parameter", "s", "sample period of the guidance command (sampled and held)", 100.0)
+    + scalar("deadband", "parameter", "m/s2", "commands of at most this magnitude coast (no thrust, no slew)", 1e-9)
+    + vector("accel_cmd", "input", "m/s2", "commanded thrust acceleration in N, from the guidance")
+    + vector("sigma", "input", "", "current attitude MRP sigma_B/N, from the attitude dynamics")
+    + vector("sigma_ref", "output", "", "desired attitude MRP sigma_R/N for the controller")
+    + vector("accel", "output", "m/s2", "thrust acceleration in N for the chaser: held magnitude along the actual thruster axis while firing, else 0")
+    + scalar("pointing_error", "output", "rad", "angle between the actual thruster axis and the held command (0 below the deadband)")
+    + scalar("firing", "output", "", "1.0 while thrusting, 0.0 otherwise (a Real so that every master can connect and record it)")
+)
+
+PORTS["ThrustGate"] = THRUST_GATE
+DESCRIPTIONS["ThrustGate"] = (
+    "Thrust gate of the fixed-step coupled algorithm: samples and holds the guidance command "
+    "every sample_period, outputs the desired attitude (smallest rotation from the current "
+    "attitude that points the thruster axis along the held command) and passes thrust along "
+    "the actual thruster axis only while the pointing error is within pointing_limit. "
+    "Outputs depend directly on the inputs (and on the sample-and-hold state).")
+ROLES["gate"] = _req(THRUST_GATE, {"accel_cmd", "sigma", "sigma_ref", "accel", "pointing_error", "firing"})
+DEFAULT_MODEL["gate"] = "ThrustGate"
+MODELS_BY_ROLE["gate"] = ("ThrustGate",)

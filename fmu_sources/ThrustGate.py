@@ -1,0 +1,38 @@
+"""FMU slave `ThrustGate` (role `gate`): thin adapter over orbatt_core.gate.
+
+The gate knows its time: the start time from fmi2SetupExperiment, then
+t + h after each fmi2DoStep(t, h). Outputs are computed when read after
+inputs changed (FEEDTHROUGH), at that time.
+"""
+from orbatt_core.gate import ThrustGateLogic
+from orbatt_core.interfaces import DESCRIPTIONS, PORTS
+from orbatt_fmi import PortSlave
+
+
+class ThrustGate(PortSlave):
+    PORTS = PORTS["ThrustGate"]
+    MODEL_DESCRIPTION = DESCRIPTIONS["ThrustGate"]
+    FEEDTHROUGH = True
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.t = 0.0
+        self.logic = None
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.t = float(start_time)
+
+    def setup(self):
+        ix, v = self.index, self.v
+        self.logic = ThrustGateLogic(self.vec("thruster_axis"), v[ix["pointing_limit"]],
+                                     v[ix["sample_period"]], v[ix["deadband"]])
+
+    def compute(self):
+        sref, accel, eps, firing = self.logic.outputs(self.t, self.vec("accel_cmd"), self.vec("sigma"))
+        self.put("sigma_ref", sref)
+        self.put("accel", accel)
+        self.put("pointing_error", eps)
+        self.put("firing", 1.0 if firing else 0.0)
+
+    def advance(self, t, h):
+        self.t = t + h
