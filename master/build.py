@@ -21,7 +21,7 @@ MODELS = ("KeplerOrbit", "NaaszHallGuidance", "WheelRigidBody", "LyapunovMRPCont
 
 
 def _inputs(model, sources):
-    files = [sources / f"{model}.py"]
+    files = [sources / f"{model}.py", Path(__file__).parent / "fmu_docs.py"]
     for pkg in PROJECT_PACKAGES:
         files += sorted(p for p in (sources / pkg).rglob("*.py"))
     return files
@@ -32,7 +32,7 @@ def source_hash(model, sources=SOURCES):
     import pythonfmu
     h = hashlib.sha256(f"pythonfmu {pythonfmu.__version__}\n".encode())
     for f in _inputs(model, sources):
-        h.update(str(f.relative_to(sources)).encode())
+        h.update(f.name.encode())
         h.update(f.read_bytes())
     return h.hexdigest()
 
@@ -52,9 +52,17 @@ def build_fmu(model, dest=FMU_DIR, sources=SOURCES, force=False):
     if not force and fmu.is_file() and stamp.is_file() and stamp.read_text().strip() == digest:
         return fmu, False
     logging.getLogger("pythonfmu").setLevel(logging.WARNING)
+    import tempfile
+    from .fmu_docs import markdown, write_docs
     try:
-        out = FmuBuilder.build_FMU(script, dest=fmu,
-                                   project_files=[Path(sources) / p for p in PROJECT_PACKAGES])
+        with tempfile.TemporaryDirectory(prefix="orbatt_doc_") as doc:
+            write_docs(model, doc)
+            out = FmuBuilder.build_FMU(script, dest=fmu, documentation_folder=doc,
+                                       project_files=[Path(sources) / p for p in PROJECT_PACKAGES])
+        docs_dir = ROOT / "docs" / "fmus"
+        if docs_dir.parent.is_dir():
+            docs_dir.mkdir(exist_ok=True)
+            (docs_dir / f"{model}.md").write_text(markdown(model), encoding="utf-8")
     except Exception as exc:  # pythonfmu raises many types; report them as one line
         raise BuildError(f"building {model} from {script} failed: {type(exc).__name__}: {exc}") from exc
     stamp.write_text(digest + "\n")
