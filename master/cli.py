@@ -4,6 +4,7 @@
     orbatt run SCENARIO [options]     run a scenario, write CSV, manifest, figures
     orbatt plot OUT_DIR               (re)draw the figures of a finished run
     orbatt check FMU [--role ROLE]    check an FMU against a role contract and fmpy's validation
+    orbatt export-ssp SCENARIO OUT.ssp  the coupled fixed-step system as an SSP 1.0 archive
 """
 import argparse
 import sys
@@ -118,6 +119,17 @@ def _cmd_sweep(args):
     return 0
 
 
+def _cmd_export_ssp(args):
+    from .ssp import export_ssp
+    info = export_ssp(_resolve_scenario(args.scenario), Path(args.out), overrides=args.set,
+                      fmu_overrides=_parse_fmu_overrides(args.fmu))
+    print(f"wrote {info['path']}: {len(info['fmus'])} components, {info['n_steps']} steps of "
+          f"{info['step_size']:g} s (0 to {info['stop_time']:g} s), parameter set '{info['parameter_set']}'")
+    for inst, names in info["skipped_parameters"].items():
+        print(f"  {inst}: FMU has no parameter(s) {', '.join(names)} (not exported)")
+    return 0
+
+
 def make_parser():
     p = argparse.ArgumentParser(
         prog="orbatt",
@@ -176,6 +188,20 @@ def make_parser():
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     sw.add_argument("--progress", action="store_true", help="show the progress bar even when not on a terminal")
     sw.set_defaults(func=_cmd_sweep)
+
+    e = sub.add_parser("export-ssp", help="export a coupled scenario as an SSP 1.0 archive for other FMI masters",
+                       description="Write SCENARIO's coupled fixed-step system (orbits, guidance, attitude, "
+                                   "controller, thrust gate) as an SSP 1.0 archive: SystemStructure.ssd with "
+                                   "connections, parameter values and the default experiment, and the FMUs in "
+                                   "resources/. Runs in ecos (ecospy) and libcosim (libcosimpy); see "
+                                   "docs/other_tools.md.")
+    e.add_argument("scenario", metavar="SCENARIO")
+    e.add_argument("out", metavar="OUT.ssp")
+    e.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario value, e.g. --set run.orbits=2")
+    e.add_argument("--fmu", action="append", default=[], metavar="INSTANCE=PATH",
+                   help="use another FMU for one instance (target, chaser, guidance, attitude, controller, gate)")
+    e.set_defaults(func=_cmd_export_ssp)
     return p
 
 

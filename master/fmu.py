@@ -106,7 +106,11 @@ class FMUInstance:
 
     def exit_initialization(self):
         f = self._slave._functions
+        errors_before = self.error_count
         self._call(f["fmi2ExitInitializationMode"], "fmi2ExitInitializationMode", self._c)
+        if self.error_count != errors_before:
+            # the FMU logged an error (pythonfmu cannot return one from initialization)
+            raise self._error("fmi2ExitInitializationMode", 3)
 
     def close(self):
         """Terminate and free the instance (safe to call more than once) and remove the extraction."""

@@ -90,6 +90,7 @@ class PortSlave(Fmi2Slave):
         self._ready = False
         self._failed = None
         self._init_failed = None
+        self._in_init = False
         self._vec_ix = {}
         # outputs computed only when read (LAZY_OUTPUTS vector names), e.g. diagnostics
         self._lazy_vrs = frozenset(i for i, p in enumerate(self.PORTS)
@@ -165,7 +166,31 @@ class PortSlave(Fmi2Slave):
         self.log(msg, Fmi2Status.error)
         return msg
 
+    def enter_initialization_mode(self):
+        self._in_init = True
+
+    def _preview(self):
+        """Outputs read in initialization mode, from the parameters and inputs set so far.
+
+        Masters such as libcosim and ECOS read outputs during initialization (e.g.
+        to pass the guidance command to the gate at t = 0). Errors are not final
+        here (parameters may still be coming): the last valid outputs are kept and
+        exit_initialization_mode reports any error for good.
+        """
+        saved = [(i, self.v[i]) for i in self._output_vrs]
+        try:
+            self.setup()
+            if self.FEEDTHROUGH:
+                self.compute()
+            self._check_outputs()
+        except Exception:
+            for i, x in saved:
+                self.v[i] = x
+        self._dirty = False
+
     def exit_initialization_mode(self):
+        self._in_init = False
+        self._dirty = True
         try:
             self.setup()
             self._ready = True
@@ -213,6 +238,8 @@ class PortSlave(Fmi2Slave):
         return True
 
     def get_real(self, vrs):
+        if self._in_init and self._dirty:
+            self._preview()
         if self._dirty and self._ready and self.FEEDTHROUGH:
             try:
                 self._refresh()

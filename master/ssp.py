@@ -1,0 +1,243 @@
+"""Export a coupled scenario as an SSP 1.0 archive, for other FMI masters.
+
+``export_ssp(scenario, "paper_coupled.ssp")`` writes a zip with
+
+* ``SystemStructure.ssd`` — one ``ssd:System`` with an ``ssd:Component`` per
+  instance (target, chaser, guidance, attitude, controller, gate), each with
+  ``ssd:Connectors`` for all its variables (from the FMU's modelDescription),
+  ``ssd:ParameterBindings`` holding an inline ``ssv:ParameterSet`` named
+  :data:`PARAMETER_SET` with a value for every parameter the scenario gives
+  the instance, the ``ssd:Connections`` of the fixed-step coupled system
+  (SPEC §3, thrust gated by the ``ThrustGate`` FMU), ``ssd:Units`` and a
+  ``ssd:DefaultExperiment`` with the span and, as an OSP annotation, the
+  communication step;
+* ``resources/<Model>.fmu`` — each FMU once (target and chaser share one).
+
+What the masters we checked read (see docs/other_tools.md):
+
+* libcosim (libcosimpy ``CosimExecution.from_ssp_file``): the elements,
+  connectors, connections, the *first* parameter set of each component, the
+  start time, and the step from ``osp:FixedStepAlgorithm baseStepSize`` in a
+  ``com.opensimulationplatform`` annotation of the DefaultExperiment;
+* ecos (ecospy ``EcosSimulation(ssp_path=..., step_size=h)``): elements,
+  connectors, connections and named parameter sets — a set is applied only
+  when named at initialisation (``sim.init(parameter_set="initialValues")``,
+  CLI ``--parameterSet initialValues``); the step is an argument, not read from
+  the file (:func:`read_experiment` gives it).
+
+Both masters use the literal prefixes ``ssd:``, ``ssc:``, ``ssv:`` (no
+namespace resolution), so the exporter writes exactly those.
+"""
+import math
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+from orbatt_fmi.slave import UNIT_EXPONENTS
+
+from .algorithms import end_time
+from .errors import OrbattError, ScenarioError
+from .fmu import read_description
+from .interop import SSP_NS as NS
+from .interop import read_experiment  # noqa: F401  (re-exported: (start, stop, step) of an archive)
+from .scenario import DEFAULT_FMUS, Scenario, load_scenario
+from .system import resolve_fmu, role_parameters
+
+#: Name of the one parameter set of every component.
+PARAMETER_SET = "initialValues"
+#: Instances of the exported coupled system, in this order.
+INSTANCES = ("target", "chaser", "guidance", "attitude", "controller", "gate")
+
+_V = lambda name: [f"{name}[{k}]" for k in (1, 2, 3)]   # noqa: E731
+
+
+def connections():
+    """The fixed-step coupled system as (start element, connector, end element, connector)."""
+    out = []
+
+    def vec(a, an, b, bn):
+        out.extend((a, x, b, y) for x, y in zip(_V(an), _V(bn)))
+
+    vec("chaser", "r", "guidance", "chaser_r")
+    vec("chaser", "v", "guidance", "chaser_v")
+    vec("target", "r", "guidance", "target_r")
+    vec("target", "v", "guidance", "target_v")
+    vec("guidance", "accel_cmd", "gate", "accel_cmd")
+    vec("attitude", "sigma", "gate", "sigma")
+    vec("attitude", "sigma", "controller", "sigma")
+    vec("attitude", "omega", "controller", "omega")
+    vec("attitude", "h_body", "controller", "h_body")
+    vec("attitude", "h_wheel", "controller", "h_wheel")
+    vec("gate", "sigma_ref", "controller", "sigma_ref")
+    vec("gate", "accel", "chaser", "accel")
+    vec("controller", "wheel_torque", "attitude", "wheel_torque")
+    return out
+
+
+def _scenario(scenario, overrides):
+    if isinstance(scenario, Scenario):
+        if overrides:
+            raise ScenarioError("export_ssp: overrides need a scenario file, not a loaded Scenario")
+        return scenario
+    return load_scenario(scenario, overrides)
+
+
+def instance_parameters(sc, instance):
+    """Parameter values of an instance: the scenario's role parameters plus ``[parameters.<instance>]``."""
+    p = dict(role_parameters(sc, instance))
+    p.update(sc.parameters.get(instance, {}))
+    return p
+
+
+def _num(x):
+    return repr(float(x))
+
+
+def _unit_of(v):
+    unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
+    return unit or None
+
+
+def export_ssp(scenario, out_path, overrides=(), fmu_overrides=None):
+    """Write the scenario's coupled fixed-step system as an SSP 1.0 archive.
+
+    Parameters
+    ----------
+    scenario : path-like or Scenario
+        A scenario TOML file (``run.mode = "coupled"``) or a loaded scenario.
+    out_path : path-like
+        The ``.ssp`` file to write (parent folders are created).
+    overrides : sequence of str
+        ``section.key=value`` overrides applied to the scenario file.
+    fmu_overrides : dict, optional
+        instance → FMU path, like ``orbatt run --fmu``.
+
+    Returns
+    -------
+    dict
+        ``path`` (Path of the archive), ``start_time`` [s], ``stop_time`` [s],
+        ``step_size`` [s], ``n_steps``, ``parameter_set``, ``fmus``
+        (instance → FMU file), ``skipped_parameters`` (instance → names the
+        FMU does not have).
+    """
+    sc = _scenario(scenario, overrides)
+    if sc.run.mode != "coupled":
+        raise ScenarioError(f"{sc.source}: run.mode = {sc.run.mode!r}: the SSP export is for the coupled "
+                            f"system (guidance, attitude loop and thrust gate); set run.mode = \"coupled\"")
+    h = sc.run.attitude_step_s
+    period = sc.run.guidance_period_s
+    k = round(period / h)
+    if k < 1 or abs(k * h - period) > 1e-9 * period:
+        raise ScenarioError(f"{sc.source}: run.guidance_period_s ({period} s) must be a whole multiple of "
+                            f"run.attitude_step_s ({h} s), the SSP communication step")
+    t_end = end_time(sc)
+    n_steps = math.ceil(t_end / h - 1e-9)
+    stop = n_steps * h                      # the fixed-step algorithm's span: whole steps
+    overrides_fmu = dict(fmu_overrides or {})
+    for inst in overrides_fmu:
+        if inst not in INSTANCES:
+            raise OrbattError(f"--fmu {inst}=...: no instance '{inst}' in the exported system "
+                              f"(instances: {', '.join(INSTANCES)})")
+    base = Path(sc.source).parent if sc.source else None
+
+    # FMUs (one archive entry per file) and their variables
+    fmus, mds, entry_of = {}, {}, {}
+    for inst in INSTANCES:
+        spec = overrides_fmu.get(inst) or sc.fmus.get(inst) or DEFAULT_FMUS[inst]
+        path = resolve_fmu(spec, base_dir=None if inst in overrides_fmu else base)
+        fmus[inst] = path
+        mds[inst] = read_description(path)
+        if path not in entry_of:
+            name = f"{mds[inst].coSimulation.modelIdentifier}.fmu"
+            taken = set(entry_of.values())
+            stem, i = name[:-4], 2
+            while name in taken:
+                name, i = f"{stem}_{i}.fmu", i + 1
+            entry_of[path] = name
+
+    # literal prefixes in the tags (ecos and libcosim match them textually), declared by xmlns attributes
+    root = ET.Element("ssd:SystemStructureDescription", {
+        "xmlns:ssd": NS["ssd"], "xmlns:ssc": NS["ssc"], "xmlns:ssv": NS["ssv"], "xmlns:osp": NS["osp"],
+        "name": sc.name, "version": "1.0", "generationTool": "orbatt export-ssp",
+        "description": sc.description or sc.name})
+    system = ET.SubElement(root, "ssd:System", {"name": sc.name})
+    elements = ET.SubElement(system, "ssd:Elements")
+    units_used = set()
+    skipped = {}
+    for inst in INSTANCES:
+        md = mds[inst]
+        comp = ET.SubElement(elements, "ssd:Component", {
+            "name": inst, "type": "application/x-fmu-sharedlibrary",
+            "source": f"resources/{entry_of[fmus[inst]]}"})
+        conns = ET.SubElement(comp, "ssd:Connectors")
+        variables = {v.name: v for v in md.modelVariables}
+        for v in md.modelVariables:
+            if v.causality not in ("input", "output", "parameter", "calculatedParameter"):
+                continue
+            if v.type not in ("Real", "Integer", "Boolean", "String"):
+                continue
+            c = ET.SubElement(conns, "ssd:Connector", {"name": v.name, "kind": v.causality})
+            attrs = {}
+            unit = _unit_of(v) if v.type == "Real" else None
+            if unit:
+                attrs["unit"] = unit
+                units_used.add(unit)
+            ET.SubElement(c, f"ssc:{v.type}", attrs)
+        params = instance_parameters(sc, inst)
+        extra = set(sc.parameters.get(inst, {}))
+        binds = ET.SubElement(comp, "ssd:ParameterBindings")
+        bind = ET.SubElement(binds, "ssd:ParameterBinding")
+        values = ET.SubElement(bind, "ssd:ParameterValues")
+        pset = ET.SubElement(values, "ssv:ParameterSet", {"version": "1.0", "name": PARAMETER_SET})
+        plist = ET.SubElement(pset, "ssv:Parameters")
+        for name, value in params.items():
+            v = variables.get(name)
+            if v is None or v.causality not in ("parameter", "input"):
+                if name in extra:
+                    raise OrbattError(f"parameters.{inst}.{name}: FMU '{inst}' ({fmus[inst].name}) has no "
+                                      f"parameter {name}")
+                skipped.setdefault(inst, []).append(name)
+                continue
+            par = ET.SubElement(plist, "ssv:Parameter", {"name": name})
+            if v.type == "Boolean":
+                ET.SubElement(par, "ssv:Boolean", {"value": "true" if value else "false"})
+            elif v.type == "Integer":
+                ET.SubElement(par, "ssv:Integer", {"value": str(int(value))})
+            else:
+                attrs = {"value": _num(value)}
+                unit = _unit_of(v)
+                if unit:
+                    attrs["unit"] = unit
+                ET.SubElement(par, "ssv:Real", attrs)
+    ssd_conns = ET.SubElement(system, "ssd:Connections")
+    for a, ac, b, bc in connections():
+        for inst, var, kind in ((a, ac, "output"), (b, bc, "input")):
+            v = next((x for x in mds[inst].modelVariables if x.name == var), None)
+            if v is None or v.causality != kind:
+                raise OrbattError(f"FMU '{inst}' ({fmus[inst].name}): needs an {kind} {var} for the "
+                                  f"connection {a}.{ac} -> {b}.{bc}")
+        ET.SubElement(ssd_conns, "ssd:Connection", {"startElement": a, "startConnector": ac,
+                                                    "endElement": b, "endConnector": bc})
+    if units_used:
+        units = ET.SubElement(root, "ssd:Units")
+        for u in sorted(units_used):
+            un = ET.SubElement(units, "ssc:Unit", {"name": u})
+            ET.SubElement(un, "ssc:BaseUnit", {k: str(e) for k, e in UNIT_EXPONENTS.get(u, {}).items()})
+    exp = ET.SubElement(root, "ssd:DefaultExperiment", {"startTime": "0.0", "stopTime": _num(stop)})
+    ann = ET.SubElement(ET.SubElement(exp, "ssd:Annotations"), "ssc:Annotation",
+                        {"type": "com.opensimulationplatform"})
+    ET.SubElement(ET.SubElement(ann, "osp:Algorithm"), "osp:FixedStepAlgorithm", {"baseStepSize": _num(h)})
+    ET.indent(root)
+    xml = ET.tostring(root, encoding="unicode", xml_declaration=False)
+
+    out = Path(out_path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("SystemStructure.ssd", '<?xml version="1.0" encoding="UTF-8"?>\n' + xml + "\n")
+        for path, name in entry_of.items():
+            z.write(path, f"resources/{name}")
+    tmp.replace(out)
+    return {"path": out, "start_time": 0.0, "stop_time": stop, "step_size": h, "n_steps": n_steps,
+            "parameter_set": PARAMETER_SET, "fmus": {k: str(v) for k, v in fmus.items()},
+            "skipped_parameters": skipped}

@@ -1,0 +1,162 @@
+"""Cross-master check: the coupled fixed-step paper scenario (1 orbit) in ecos, libcosim and our master.
+
+ecos and libcosim run the SSP export (``master.ssp``) in their own processes
+(``python -m master.interop``, so the FMUs run the code shipped in them);
+our master runs ``run_scenario(..., algorithm="fixed-step")`` with the same
+FMU set (the ThrustGate FMU included), step and span.
+
+Orderings (see docs/other_tools.md):
+
+* ours — Gauss–Seidel: at t the guidance sees r(t), the gate u(t) and σ(t),
+  the controller σ(t); the chaser's accel over [t, t+h] uses them.
+* libcosim — Jacobi: every FMU steps from t with the inputs transferred
+  after the previous step, so feedthrough is one step stale per FMU in a
+  chain: the gate at t sees u from r(t-2h) and σ(t-h); the controller σ(t-h).
+* ecos — the same Jacobi step, plus a pass after the transfer that sets the
+  inputs and reads the outputs again at the same t (values not transferred
+  until after the next step). Only the gate's sample instants see it: its
+  sample at k·period is re-taken from those fresher inputs (u from r(t-h),
+  σ(t)), so the held command and σ_ref differ slightly from libcosim's.
+
+Measured (2 cores, this repository's FMUs, 1 orbit, 11,218 steps of 0.5 s):
+ecos vs libcosim 0.88 m in relative position, median attitude difference
+0.27° (max ≈ 5° during slews: slew rate × one step); ecos vs ours 0.69 m
+(median 0.13°), libcosim vs ours 1.57 m (median 0.39°). The FMUs compute
+their outputs when read in initialisation mode (PortSlave._preview), so the
+Jacobi masters' first gate sample at t = 0 already sees the guidance command;
+before that change it saw the start value 0 and the chaser coasted until
+100 s (9–10 m apart after one orbit).
+"""
+import csv
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("ecospy")
+pytest.importorskip("libcosimpy")
+
+from master.ssp import export_ssp  # noqa: E402
+
+pytestmark = pytest.mark.interop
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIO = ROOT / "scenarios" / "paper_coupled.toml"
+ORBITS = 1.0
+OVERRIDES = [f"run.orbits={ORBITS}", 'run.algorithm="fixed-step"']
+EVERY = 20                      # record every 20 steps = 10 s, as results.csv
+LIMIT = math.radians(5.0)
+
+
+def _rsw(rc, rt, vt):
+    """Chaser minus target position in the target's O frame (radial, along-track, cross-track) [m]."""
+    rh = rt / np.linalg.norm(rt)
+    hh = np.cross(rt, vt)
+    hh /= np.linalg.norm(hh)
+    d = rc - rt
+    return np.array([d @ rh, d @ np.cross(hh, rh), d @ hh])
+
+
+def _from_master(res):
+    ix = {n: i for i, n in enumerate(res["names"])}
+    g = lambda r, n: np.array(r[ix[f"{n}[1]"]:ix[f"{n}[1]"] + 3])   # noqa: E731
+    out = {}
+    for t, r in zip(res["time"], res["values"]):
+        out[round(t, 6)] = {"rel": _rsw(g(r, "chaser.r"), g(r, "target.r"), g(r, "target.v")),
+                            "sigma": g(r, "attitude.sigma"), "firing": r[ix["gate.firing"]],
+                            "eps": r[ix["gate.pointing_error"]]}
+    return out
+
+
+def _from_ours(results_csv):
+    out = {}
+    with open(results_csv) as f:
+        for r in csv.DictReader(f):
+            out[round(float(r["time"]), 6)] = {
+                "rel": np.array([float(r[k]) for k in ("rel_pos_radial_m", "rel_pos_along_m", "rel_pos_cross_m")]),
+                "sigma": np.array([float(r[f"sigma[{k}]"]) for k in (1, 2, 3)])}
+    return out
+
+
+def angle(s1, s2):
+    """[rad] principal angle between two attitudes given as MRPs (shadow sets equal)."""
+    from scipy.spatial.transform import Rotation
+    return (Rotation.from_mrp(s1).inv() * Rotation.from_mrp(s2)).magnitude()
+
+
+def compare(a, b):
+    ts = sorted(set(a) & set(b))
+    assert len(ts) > 100
+    dp = np.array([np.linalg.norm(a[t]["rel"] - b[t]["rel"]) for t in ts])
+    da = np.array([angle(a[t]["sigma"], b[t]["sigma"]) for t in ts])
+    return {"max_pos_m": float(dp.max()), "final_pos_m": float(dp[-1]),
+            "median_att_deg": float(np.degrees(np.median(da))), "max_att_deg": float(np.degrees(da.max())),
+            "final_rel_a_m": float(np.linalg.norm(a[ts[-1]]["rel"])),
+            "final_rel_b_m": float(np.linalg.norm(b[ts[-1]]["rel"]))}
+
+
+def _run_other(master, ssp, tmp):
+    out = tmp / f"{master}.json"
+    r = subprocess.run([sys.executable, "-m", "master.interop", master, str(ssp), str(out), "--every", str(EVERY)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, f"{master} failed: {r.stderr[-2000:]}"
+    return json.loads(out.read_text())
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory, fmu_paths):
+    from master.run import run_scenario
+    tmp = tmp_path_factory.mktemp("cross")
+    info = export_ssp(SCENARIO, tmp / "paper_coupled.ssp", overrides=OVERRIDES)
+    res = {m: _run_other(m, info["path"], tmp) for m in ("ecos", "libcosim")}
+    man = run_scenario(SCENARIO, tmp / "ours", overrides=OVERRIDES, progress=False, plot=False)
+    walls = {m: r["wall_time_s"] for m, r in res.items()}
+    walls["ours"] = man["wall_time_s"]
+    print(f"\ncross-master, {info['n_steps']} steps of {info['step_size']} s: wall times "
+          + ", ".join(f"{m} {w:.2f} s" for m, w in walls.items()))
+    return {"ecos": _from_master(res["ecos"]), "libcosim": _from_master(res["libcosim"]),
+            "ours": _from_ours(tmp / "ours" / "results.csv"), "info": info}
+
+
+def test_ecos_and_libcosim_agree(runs):
+    c = compare(runs["ecos"], runs["libcosim"])
+    print("ecos vs libcosim:", {k: round(v, 4) for k, v in c.items()})
+    # 0.8 m measured: the held command of each 100 s sample differs by the guidance change over
+    # one step (ecos samples from inputs one step fresher), |du/dt|·h·T per sample, ~1e-5 m/s each
+    assert c["max_pos_m"] < 2.0
+    # slews start one step apart at most: max ≈ slew rate × h (≈ 5°), typical far below
+    assert c["median_att_deg"] < 1.0 and c["max_att_deg"] < 10.0
+    assert abs(c["final_rel_a_m"] - c["final_rel_b_m"]) < 2.0
+
+
+@pytest.mark.parametrize("master", ["ecos", "libcosim"])
+def test_other_master_never_fires_outside_the_limit_and_closes_in(runs, master):
+    rows = runs[master]
+    fired = [r for r in rows.values() if r["firing"] == 1.0]
+    assert len(fired) > 0.5 * len(rows)                 # the gate passes thrust most of the time
+    assert max(r["eps"] for r in fired) <= LIMIT + 1e-12
+    assert all(r["firing"] in (0.0, 1.0) for r in rows.values())
+    t_end = max(rows)
+    start = np.linalg.norm(rows[min(rows)]["rel"])
+    assert start == pytest.approx(1980.0, abs=1.0)      # 2 km lead along the arc, SPEC §4
+    assert np.linalg.norm(rows[t_end]["rel"]) < 1780.0  # ours: 1748 m after one orbit
+
+
+@pytest.mark.parametrize("master", ["ecos", "libcosim"])
+def test_other_master_vs_ours(runs, master):
+    c = compare(runs[master], runs["ours"])
+    print(f"{master} vs ours:", {k: round(v, 4) for k, v in c.items()})
+    # one-step delays in every feedthrough chain of a Jacobi master (0.7 m / 1.6 m measured)
+    assert c["max_pos_m"] < 15.0
+    assert abs(c["final_rel_a_m"] - c["final_rel_b_m"]) < 15.0
+    assert c["median_att_deg"] < 10.0
+
+
+@pytest.mark.parametrize("master", ["ecos", "libcosim"])
+def test_other_master_vs_ours_with_initialization_outputs(runs, master):
+    c = compare(runs[master], runs["ours"])
+    assert c["max_pos_m"] < 3.0 and c["median_att_deg"] < 1.0

@@ -1,0 +1,68 @@
+"""The SSP run by a C++ host, the ``ecos`` command line tool shipped in the ecospy wheel.
+
+pythonfmu's binary does not link libpython; a non-Python host must preload
+it and point PYTHONHOME at the interpreter's base installation
+(``master.interop.embedded_python_env``). The run uses a minimal PATH
+(/usr/bin:/bin) so that the embedded interpreter cannot find our Python by
+accident, and must reproduce the in-process ecospy run of the same archive.
+"""
+import os
+import shutil
+import stat
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ecospy = pytest.importorskip("ecospy")
+
+from master.interop import embedded_python_env, run_ssp_ecos  # noqa: E402
+from master.ssp import export_ssp  # noqa: E402
+
+pytestmark = pytest.mark.interop
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_ecos_cli_runs_the_ssp_with_embedded_python_env(tmp_path, fmu_paths):
+    cli = Path(ecospy.__file__).parent / "binaries" / "ecos"
+    if not cli.is_file():
+        pytest.skip("this ecospy wheel ships no ecos command line tool")
+    exe = tmp_path / "ecos"
+    shutil.copy(cli, exe)
+    exe.chmod(exe.stat().st_mode | stat.S_IXUSR)
+    info = export_ssp(ROOT / "scenarios" / "paper_coupled.toml", tmp_path / "pc.ssp", overrides=["run.orbits=0.02"])
+    env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path), **embedded_python_env()}
+    run = tmp_path / "run"
+    run.mkdir()
+    r = subprocess.run([str(exe), "simulate", "--path", str(info["path"]), "--stepSize", str(info["step_size"]),
+                        "--stopTime", repr(info["stop_time"]), "--parameterSet", "initialValues", "--noParallel",
+                        "-l", "warn"], cwd=run, env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
+    (csv_path,) = run.glob("*.csv")
+    # ecos writes ", " between columns and does not quote names: matrix entries such as
+    # "inertia[1,1]" contain a bare comma, so split on ", " rather than with the csv module
+    lines = csv_path.read_text().splitlines()
+    head = lines[0].split(", ")
+    last = lines[-1].split(", ")
+    assert len(head) == len(last)
+    col = {h.strip(): i for i, h in enumerate(head)}
+    assert float(last[col["time"]]) == pytest.approx(info["stop_time"])
+    names = [f"chaser.r[{k}]" for k in (1, 2, 3)] + [f"attitude.sigma[{k}]" for k in (1, 2, 3)]
+    cli_vals = np.array([float(last[col[n.replace(".", "::", 1) + "[REAL]"]]) for n in names])
+    ref = run_ssp_ecos(info["path"], info["n_steps"], info["step_size"], record=names, every=info["n_steps"])
+    ref_vals = np.array(ref["values"][-1])
+    # the CSV has 6 decimals: r to 1e-6 m, sigma to 1e-6
+    assert np.allclose(cli_vals[:3], ref_vals[:3], rtol=0, atol=2e-6)
+    assert np.allclose(cli_vals[3:], ref_vals[3:], rtol=0, atol=2e-6)
+    assert abs(ref_vals[3:]).max() > 1e-3        # the attitude loop did slew
+
+
+def test_embedded_python_env_points_at_the_base_installation():
+    import sys
+    env = embedded_python_env()
+    assert Path(env["LD_PRELOAD"]).is_file() and "libpython3" in Path(env["LD_PRELOAD"]).name
+    assert env["PYTHONHOME"] == sys.base_prefix
+    assert (Path(env["PYTHONHOME"]) / "lib" / f"python{sys.version_info[0]}.{sys.version_info[1]}" / "os.py").is_file()
+    assert os.path.isdir(env["PYTHONPATH"])
