@@ -167,7 +167,7 @@ def make_parser():
 
     c = sub.add_parser("check", help="check an FMU: fmpy validation and a role contract")
     c.add_argument("fmu", metavar="FMU")
-    c.add_argument("--role", choices=["orbit", "guidance", "attitude", "controller"],
+    c.add_argument("--role", choices=["orbit", "guidance", "attitude", "controller", "gate"],
                    help="role to check against (default: infer the best match)")
     c.set_defaults(func=_cmd_check)
 
