@@ -14,6 +14,7 @@ message.
 """
 import math
 import shutil
+import sys
 import tempfile
 from pathlib import Path
 
@@ -220,3 +221,51 @@ class FMUInstance:
         if status > 1:
             raise self._error(f"fmi2DoStep(t={t:.6g} s, h={h:.6g} s)", status)
         self.time = t + h
+
+
+# --------------------------------------------------------------------------
+# pythonfmu 0.7 exit-time use-after-free (Linux) workaround
+# --------------------------------------------------------------------------
+def release_pythonfmu_states():
+    """Reset the static PyState of every pythonfmu binary still mapped in this process.
+
+    pythonfmu 0.7's libpythonfmu-export keeps a static ``std::shared_ptr<PyState>``
+    and resets it in a ``__attribute__((destructor))`` (finalizePythonInterpreter).
+    A binary that stays loaded until exit (fmpy's dlclose does not unload it) has the
+    static destroyed first by the C++ exit handlers and then assigned in the
+    destructor: a use-after-free (valgrind: invalid read in finalizePythonInterpreter
+    of a block freed by __run_exit_handlers) that aborts the process at random with
+    "corrupted double-linked list" / "free(): corrupted unsorted chunks" after all
+    output was written (pythonfmu issue #228, second symptom). Calling the exported
+    finalizePythonInterpreter() before the C exit handlers, from a Python atexit
+    handler, empties the static while it is alive; the later destructor is a no-op.
+    Safe with live instances: each holds its own reference to the PyState.
+    """
+    if not sys.platform.startswith("linux"):
+        return 0
+    import ctypes
+    import os
+    done = set()
+    try:
+        maps = open("/proc/self/maps").read().splitlines()
+    except OSError:
+        return 0
+    for line in maps:
+        parts = line.split(None, 5)
+        if len(parts) < 6:
+            continue
+        path = parts[5].removesuffix(" (deleted)")
+        if "/binaries/linux64/" not in path or not path.endswith(".so") or path in done:
+            continue
+        done.add(path)
+        try:   # RTLD_NOLOAD: only an already loaded binary (matched by its load name)
+            fn = ctypes.CDLL(path, mode=os.RTLD_NOLOAD | os.RTLD_LAZY).finalizePythonInterpreter
+        except (OSError, AttributeError):
+            continue
+        fn.restype, fn.argtypes = None, []
+        fn()
+    return len(done)
+
+
+import atexit  # noqa: E402  registered once, by every process that imports the master
+atexit.register(release_pythonfmu_states)

@@ -20,7 +20,6 @@ identical, and ``tests/fmus/test_fmu_lifecycle.py`` also runs the FMUs in a
 fresh subprocess, where they use the code shipped inside the FMU.
 """
 import math
-import shutil
 import sys
 from pathlib import Path
 
@@ -255,6 +254,30 @@ def log_lines(slave, min_status=3):
     return [m.msg for m in slave.log_queue if int(m.status) >= min_status]
 
 
+def assert_init_fails(slave, *fragments):
+    """A bad parameter: exit_initialization_mode must not raise (an exception escaping to
+    pythonfmu corrupts the host interpreter), must log one error line containing every
+    fragment, and every do_step must then fail with it, outputs staying finite."""
+    slave.exit_initialization_mode()
+    lines = log_lines(slave)
+    assert any(all(f in m for f in fragments) for m in lines), lines
+    n = len(lines)
+    assert slave.do_step(0.0, 1.0) is False
+    assert slave.do_step(1.0, 1.0) is False
+    assert len(log_lines(slave)) >= n + 2 and all(f in log_lines(slave)[-1] for f in fragments)
+    outputs = [i for i, p in enumerate(slave.PORTS) if p.causality == "output" and p.type == "Real"]
+    assert all(math.isfinite(x) for x in slave.get_real(outputs))
+
+
+# --------------------------------------------------------------------------
+# pythonfmu 0.7 exit-time use-after-free (Linux) workaround, host side
+# --------------------------------------------------------------------------
+# moved to master.fmu (registered with atexit when master.fmu is imported)
+from master.fmu import release_pythonfmu_states  # noqa: E402,F401
+
+
+
+
 # --------------------------------------------------------------------------
 # FMU fixtures (fmpy)
 # --------------------------------------------------------------------------
@@ -264,7 +287,7 @@ def fmu_paths():
     from master.build import build_all
     paths = build_all(report=lambda *_: None)
     out = {Path(p).stem: Path(p) for p in paths}
-    assert set(out) == set(MODELS)
+    assert set(MODELS) <= set(out), sorted(out)
     return out
 
 
@@ -343,11 +366,22 @@ class LoadedFMU:
         return np.array(self.fmu.getReal(self.refs(name)))
 
     def init(self, t0=0.0, **values):
+        """setupExperiment, enterInitializationMode, set values, exitInitializationMode.
+
+        The orbatt slaves cannot return an error status from fmi2ExitInitializationMode
+        (pythonfmu has none, and an exception escaping to pythonfmu corrupts the process):
+        they log the error with fmi2Error status instead. As a careful master does, an
+        error logged during the call counts as its failure: FMICallException(status=3).
+        """
+        from fmpy.fmi1 import FMICallException
         self.fmu.setupExperiment(startTime=t0)
         self.fmu.enterInitializationMode()
         if values:
             self.set(**values)
+        n = len(self.messages(min_status=3))
         self.fmu.exitInitializationMode()
+        if len(self.messages(min_status=3)) > n:
+            raise FMICallException("fmi2ExitInitializationMode", 3)
 
     def messages(self, min_status=0):
         return [m for (name, st, _, m) in self.log if name == self.name and st >= min_status]
@@ -378,11 +412,6 @@ def load_fmu(fmu_extracted):
     yield factory
     for f in reversed(loaded):
         f.free()
-
-
-@pytest.fixture(scope="session")
-def fmu_sources_dir():
-    return FMU_SOURCES
 
 
 def pytest_configure(config):

@@ -13,8 +13,9 @@ V = ½ δωᵀ J δω + 2 k1 ln(1 + δσᵀδσ), V̇ = −k2 |δω|² ≤ 0.
 import math
 from typing import NamedTuple
 
+from .errors import NonFiniteError
 from .mrp import mrp_to_dcm, principal_angle, relative_mrp
-from .vec import cross, dot, matvec
+from .vec import all_finite, cross, dot, matvec
 
 
 class ControlOutput(NamedTuple):
@@ -89,6 +90,10 @@ def lyapunov_control(body, k1, k2, sigma, omega, h_b, sigma_ref, omega_ref=(0.0,
            hw[1] + ext_torque[1] + k1 * ds[1] + k2 * dw[1],
            hw[2] + ext_torque[2] + k1 * ds[2] + k2 * dw[2])
     g = matvec(body.Ainv, rhs)
+    if not all_finite(g):
+        # checked before clipping: min/max would silently turn NaN into ±torque_max
+        raise NonFiniteError("wheel torque is not finite: a controller input (sigma, omega, h_body, "
+                             "sigma_ref, omega_ref or ext_torque) is NaN or infinite")
     if saturate and torque_max > 0.0:
         g = tuple(max(-torque_max, min(torque_max, x)) for x in g)
     phi = principal_angle(ds)

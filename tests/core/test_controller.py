@@ -110,3 +110,13 @@ def test_rate_reference_is_expressed_in_B():
     BR = ref_dcm(s) @ ref_dcm(s_r).T
     assert np.allclose(out.wheel_torque, w - BR @ w_ref, atol=1e-15)
     assert np.allclose(out.sigma_err, mrp.dcm_to_mrp(BR), atol=1e-13)
+
+
+@pytest.mark.parametrize("saturate", [True, False])
+def test_non_finite_input_raises_instead_of_clipping(saturate):
+    """min/max clipping would turn NaN into +torque_max: the core must refuse first."""
+    from orbatt_core.errors import NonFiniteError
+    body = attitude.make_wheel_body(PAPER_INERTIA, WHEEL_IS, np.eye(3), need_axis_inverse=True)
+    with pytest.raises(NonFiniteError, match="wheel torque is not finite"):
+        lyapunov_control(body, 1.0, 2.0, (0.1, 0.0, 0.0), (math.nan, 0.0, 0.0), (0.0, 0.0, 0.0),
+                         (0.0, 0.0, 0.0), torque_max=0.1, saturate=saturate)

@@ -1,0 +1,241 @@
+"""FMI overhead per communication step: each paper FMU through fmpy vs the same core call.
+
+For every FMU, one communication step is: set its inputs, fmi2DoStep, get its
+outputs. It is timed three ways with time.perf_counter over many iterations:
+
+* ``fmpy``   – FMU2Slave.setReal / doStep / getReal (fmpy's Python wrappers);
+* ``ctypes`` – the same three FMI functions called through fmpy's ctypes function
+  pointers with pre-built value-reference and value arrays (what a tuned master does);
+* ``direct`` – the physics-core function the slave calls (no FMI), e.g.
+  kepler.propagate_with_accel or attitude.integrate.
+
+Run:  python benchmarks/bench_fmi_overhead.py [--n 20000]
+"""
+import argparse
+import math
+import platform
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+import numpy as np  # noqa: E402
+from fmpy import calloc, extract, free, read_model_description  # noqa: E402
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,  # noqa: E402
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2ValueReference)
+
+from orbatt_core import attitude  # noqa: E402
+from orbatt_core.controller import lyapunov_control  # noqa: E402
+from orbatt_core.elements import coe2rv  # noqa: E402
+from orbatt_core.guidance import naasz_hall  # noqa: E402
+from orbatt_core.kepler import propagate_with_accel  # noqa: E402
+
+MU = 3.986004418e14
+TARGET = (6823e3, 0.01, math.radians(28), math.radians(135), math.radians(90), 0.0)
+CHASER = TARGET[:5] + (-2.0 / 6823.0,)
+INERTIA = ((1.5, 0.05, 0.0), (0.05, 1.7, 0.1), (0.0, 0.1, 2.0))
+WHEEL_IS = (0.005, 0.005, 0.005)
+EYE = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+
+def vec(name):
+    return [f"{name}[{k}]" for k in (1, 2, 3)]
+
+
+def best_of(fn, n, repeat=3, budget=0.4):
+    """Best mean time per call [µs] over ``repeat`` runs of up to n calls (after a warm-up);
+    n is reduced so that one run takes about ``budget`` seconds."""
+    t0 = time.perf_counter()
+    fn(200)
+    n = max(1000, min(n, int(budget / ((time.perf_counter() - t0) / 200))))
+    best = math.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn(n)
+        best = min(best, (time.perf_counter() - t0) / n)
+    return best * 1e6
+
+
+class Bench:
+    """One FMU instance, its step inputs/outputs and the equivalent direct core call."""
+
+    def __init__(self, model, fmu_path, workdir, params, inputs, outputs, step, direct):
+        self.model = model
+        md = read_model_description(str(fmu_path))
+        d = extract(str(fmu_path), str(workdir / model))
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        cb = fmi2CallbackFunctions()
+        self.errors = []
+        cb.logger = fmi2CallbackLoggerTYPE(
+            lambda env, inst, status, cat, msg: self.errors.append(msg.decode()) if status >= 2 else None)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._cb = cb
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
+                             instanceName=model)
+        self.fmu.instantiate(callbacks=cb)
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        names, values = zip(*params.items()) if params else ((), ())
+        if names:
+            self.fmu.setReal([self.vr[n] for n in names], list(values))
+        self.fmu.exitInitializationMode()
+        self.in_vr = [self.vr[n] for n in inputs]
+        self.in_values = [float(x) for x in inputs.values()]
+        self.out_vr = [self.vr[n] for n in outputs]
+        self.step = step
+        self.direct = direct
+        self.t = 0.0
+
+    def run_fmpy(self, n):
+        f, ivr, ival, ovr, h = self.fmu, self.in_vr, self.in_values, self.out_vr, self.step
+        t = self.t
+        for _ in range(n):
+            f.setReal(ivr, ival)
+            f.doStep(t, h)
+            f.getReal(ovr)
+            t += h
+        self.t = t
+
+    def run_ctypes(self, n):
+        fs = self.fmu._functions
+        set_real, do_step, get_real = fs["fmi2SetReal"], fs["fmi2DoStep"], fs["fmi2GetReal"]
+        c = self.fmu.component
+        ni, no = len(self.in_vr), len(self.out_vr)
+        ivr = (fmi2ValueReference * ni)(*self.in_vr)
+        ival = (fmi2Real * ni)(*self.in_values)
+        ovr = (fmi2ValueReference * no)(*self.out_vr)
+        oval = (fmi2Real * no)()
+        h = self.step
+        t = self.t
+        for _ in range(n):
+            if set_real(c, ivr, ni, ival) > 1 or do_step(c, t, h, 1) > 1 or get_real(c, ovr, no, oval) > 1:
+                raise RuntimeError(f"{self.model}: FMI call failed")
+            t += h
+        self.t = t
+
+    def close(self):
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+
+
+def make_benches(paths, workdir):
+    rt, vt = (tuple(float(x) for x in a) for a in coe2rv(TARGET, MU))
+    rc, vc = (tuple(float(x) for x in a) for a in coe2rv(CHASER, MU))
+    accel = (1e-4, -2e-4, 5e-5)
+    benches = []
+
+    # --- KeplerOrbit: one 10 s coast with a held thrust acceleration
+    state = {"r": rc, "v": vc}
+
+    def kepler_direct(n):
+        r, v = state["r"], state["v"]
+        for _ in range(n):
+            r, v = propagate_with_accel(r, v, accel, 10.0, MU)
+        state["r"], state["v"] = r, v
+
+    benches.append(Bench("KeplerOrbit", paths["KeplerOrbit"], workdir,
+                         dict(zip(vec("r0") + vec("v0"), rc + vc)), dict(zip(vec("accel"), accel)),
+                         vec("r") + vec("v"), 10.0, kepler_direct))
+
+    # --- NaaszHallGuidance: command from chaser and target states (automatic gains, K_n = 0.05)
+    def guidance_direct(n):
+        for _ in range(n):
+            out = naasz_hall(rc, vc, rt, vt, MU, t_thrust=100.0, k_n=0.05)
+            tuple(out.accel_n)
+
+    benches.append(Bench("NaaszHallGuidance", paths["NaaszHallGuidance"], workdir, {},
+                         dict(zip(vec("chaser_r") + vec("chaser_v") + vec("target_r") + vec("target_v"),
+                                  rc + vc + rt + vt)),
+                         vec("accel_cmd"), 10.0, guidance_direct))
+
+    # --- WheelRigidBody: one 0.5 s attitude step (max_substep 0.5 s: one RK4 step)
+    body = attitude.make_wheel_body(INERTIA, WHEEL_IS, EYE)
+    h_b0, h_a0 = attitude.initial_momenta(body, (0.01, -0.02, 0.03), (0.0, 0.0, 0.0))
+    att = {"s": (0.3, -0.4, 0.5), "hb": h_b0, "ha": h_a0}
+    # torque-free (a held wheel torque would spin the body up over 10⁴ s); RK4 work is the same
+    g_a, g_e = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+
+    def wheel_direct(n):
+        s, hb, ha = att["s"], att["hb"], att["ha"]
+        for _ in range(n):
+            s, hb, ha = attitude.integrate(body, s, hb, ha, g_a, g_e, 0.5, 0.5)
+            attitude.body_rate(body, hb, ha)
+        att["s"], att["hb"], att["ha"] = s, hb, ha
+
+    benches.append(Bench("WheelRigidBody", paths["WheelRigidBody"], workdir,
+                         dict(zip(vec("sigma0") + vec("omega0"), (0.3, -0.4, 0.5, 0.01, -0.02, 0.03)),
+                              max_substep=0.5),
+                         dict(zip(vec("wheel_torque"), g_a)),
+                         vec("sigma") + vec("omega") + vec("h_body") + vec("h_wheel"), 0.5, wheel_direct))
+
+    # --- LyapunovMRPController: wheel torques from the measured state (saturating)
+    cbody = attitude.make_wheel_body(INERTIA, WHEEL_IS, EYE, need_axis_inverse=True)
+    meas = dict(zip(vec("sigma") + vec("omega") + vec("h_body") + vec("h_wheel"),
+                    (0.3, -0.4, 0.5, 0.01, -0.02, 0.03) + tuple(h_b0) + tuple(h_a0)))
+
+    def controller_direct(n):
+        s, w = (0.3, -0.4, 0.5), (0.01, -0.02, 0.03)
+        for _ in range(n):
+            lyapunov_control(cbody, 1.0, 2.0, s, w, h_b0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                             (0.0, 0.0, 0.0), 0.1, True)
+
+    benches.append(Bench("LyapunovMRPController", paths["LyapunovMRPController"], workdir, {}, meas,
+                         vec("wheel_torque"), 0.5, controller_direct))
+    return benches
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=20000, help="most communication steps per timing run")
+    args = ap.parse_args(argv)
+
+    from master.build import build_all
+    models = ("KeplerOrbit", "NaaszHallGuidance", "WheelRigidBody", "LyapunovMRPController")
+    paths = {Path(p).stem: Path(p) for p in build_all(models=models, report=lambda *_: None)}
+    workdir = Path(tempfile.mkdtemp(prefix="orbatt_bench_"))
+    benches = make_benches(paths, workdir)
+    try:
+        rows = []
+        for b in benches:
+            t_fmpy = best_of(b.run_fmpy, args.n)
+            t_ct = best_of(b.run_ctypes, args.n)
+            t_dir = best_of(b.direct, args.n)
+            if b.errors:
+                raise RuntimeError(f"{b.model}: {b.errors[-1]}")
+            rows.append((b.model, len(b.in_vr), len(b.out_vr), t_fmpy, t_ct, t_dir))
+    finally:
+        for b in benches:
+            b.close()
+        shutil.rmtree(workdir, ignore_errors=True)
+
+    print(f"orbatt FMI overhead, up to {args.n} communication steps (≈0.4 s) per run, best of 3 "
+          f"(Python {platform.python_version()}, numpy {np.__version__}, {platform.machine()})")
+    print("one step = setReal(inputs) + doStep + getReal(outputs); direct = the core call alone")
+    head = (f"{'FMU':<23}{'in':>4}{'out':>4}{'fmpy [µs]':>11}{'ctypes [µs]':>13}{'direct [µs]':>13}"
+            f"{'fmpy/direct':>13}{'ctypes/direct':>15}{'FMI cost [µs]':>15}")
+    print(head)
+    print("-" * len(head))
+    for model, ni, no, tf, tc, td in rows:
+        print(f"{model:<23}{ni:>4}{no:>4}{tf:>11.1f}{tc:>13.1f}{td:>13.1f}{tf / td:>13.2f}{tc / td:>15.2f}"
+              f"{tc - td:>15.1f}")
+    print("FMI cost = ctypes − direct: pythonfmu's C++/Python call boundary and the slave's "
+          "variable handling per step.")
+
+
+def _release_pythonfmu_states():
+    """See tests/conftest.py: avoid pythonfmu 0.7's exit-time use-after-free (Linux)."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    try:
+        from conftest import release_pythonfmu_states
+    except Exception:
+        return
+    release_pythonfmu_states()
+
+
+if __name__ == "__main__":
+    main()
+    _release_pythonfmu_states()
