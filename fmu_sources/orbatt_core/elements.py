@@ -11,6 +11,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import NonEllipticOrbitError, NonFiniteError
+from .vec import cross, dot, norm
 
 TWO_PI = 2.0 * math.pi
 
@@ -74,14 +75,15 @@ def rv2coe(r, v, mu):
     NonEllipticOrbitError
         When the orbit is not bound or the angular momentum is zero.
     """
-    r = np.asarray(r, dtype=float)
-    v = np.asarray(v, dtype=float)
-    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(v))):
+    # plain floats: this runs at every guidance evaluation (several times faster than NumPy here)
+    r = (float(r[0]), float(r[1]), float(r[2]))
+    v = (float(v[0]), float(v[1]), float(v[2]))
+    if not all(math.isfinite(x) for x in r + v):
         raise NonFiniteError("orbit state is not finite")
-    rn = float(np.linalg.norm(r))
-    vn2 = float(v @ v)
-    hvec = np.cross(r, v)
-    hn = float(np.linalg.norm(hvec))
+    rn = norm(r)
+    vn2 = dot(v, v)
+    hvec = cross(r, v)
+    hn = norm(hvec)
     if rn == 0.0 or hn <= 1e-12 * rn * math.sqrt(vn2 + 1e-300):
         raise NonEllipticOrbitError("orbit is degenerate: angular momentum r × v is zero")
     energy = 0.5 * vn2 - mu / rn
@@ -89,22 +91,24 @@ def rv2coe(r, v, mu):
         raise NonEllipticOrbitError(
             f"orbit is not elliptic: specific energy {energy:.6g} J/kg >= 0")
     a = -mu / (2.0 * energy)
-    evec = ((vn2 - mu / rn) * r - float(r @ v) * v) / mu
-    e = float(np.linalg.norm(evec))
+    c1, c2 = (vn2 - mu / rn) / mu, dot(r, v) / mu
+    evec = (c1 * r[0] - c2 * v[0], c1 * r[1] - c2 * v[1], c1 * r[2] - c2 * v[2])
+    e = norm(evec)
     i = math.acos(max(-1.0, min(1.0, hvec[2] / hn)))
-    nvec = np.array([-hvec[1], hvec[0], 0.0])
-    nn = float(np.linalg.norm(nvec))
+    nvec = (-hvec[1], hvec[0], 0.0)
+    nn = norm(nvec)
     eps = 1e-11
     if nn > eps * hn:
         raan = math.atan2(nvec[1], nvec[0]) % TWO_PI
-        node = nvec / nn
+        node = (nvec[0] / nn, nvec[1] / nn, 0.0)
     else:
         raan = 0.0
-        node = np.array([1.0, 0.0, 0.0])
-    hhat = hvec / hn
-    # angles measured in the orbit plane, positive about h
+        node = (1.0, 0.0, 0.0)
+    hhat = (hvec[0] / hn, hvec[1] / hn, hvec[2] / hn)
+
     def plane_angle(x, y):
-        return math.atan2(float(hhat @ np.cross(x, y)), float(x @ y)) % TWO_PI
+        # angle from x to y measured in the orbit plane, positive about h
+        return math.atan2(dot(hhat, cross(x, y)), dot(x, y)) % TWO_PI
 
     if e > eps:
         argp = plane_angle(node, evec)

@@ -17,8 +17,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .elements import Elements, rsw_basis, rv2coe, wrap_pi
+from .elements import Elements, rv2coe, wrap_pi
 from .errors import GuidanceSingularityError
+from .vec import cross, norm
 
 #: [-] smallest eccentricity the element-based law accepts.
 E_MIN = 1e-4
@@ -59,6 +60,35 @@ def check_validity(el, who):
             f"guidance's range of validity (|sin i| >= {SIN_I_MIN:g}; G has 1/sin i terms)")
 
 
+def _rsw_rows(r, v):
+    """Rows r̂, θ̂, ĥ of the O frame (plain floats; see elements.rsw_basis)."""
+    rn = norm(r)
+    rhat = (r[0] / rn, r[1] / rn, r[2] / rn)
+    h = cross(r, v)
+    hn = norm(h)
+    hhat = (h[0] / hn, h[1] / hn, h[2] / hn)
+    return rhat, cross(hhat, rhat), hhat
+
+
+def _gauss_rows(el, mu):
+    """Rows of G as tuples (plain floats); see :func:`gauss_matrix`."""
+    a, e, i, _, w, nu = el
+    p = a * (1.0 - e * e)
+    h = math.sqrt(mu * p)
+    r = p / (1.0 + e * math.cos(nu))
+    th = w + nu
+    sn, cn = math.sin(nu), math.cos(nu)
+    st, ct = math.sin(th), math.cos(th)
+    si, ci = math.sin(i), math.cos(i)
+    return (
+        (2.0 * a * a * e * sn / h, 2.0 * a * a * p / (h * r), 0.0),
+        (p * sn / h, ((p + r) * cn + r * e) / h, 0.0),
+        (0.0, 0.0, r * ct / h),
+        (0.0, 0.0, r * st / (h * si)),
+        (-p * cn / (h * e), (p + r) * sn / (h * e), -r * st * ci / (h * si)),
+    )
+
+
 def gauss_matrix(el, mu):
     """Gauss variational matrix G (5×3) for (a, e, i, Ω, ω), paper eq. (3).
 
@@ -77,21 +107,7 @@ def gauss_matrix(el, mu):
     numpy.ndarray, shape (5, 3)
         Rows in units of m/(m/s²)/s = s (a row), s/m (e row), s/m (i, Ω, ω rows).
     """
-    a, e, i, _, w, nu = el
-    p = a * (1.0 - e * e)
-    h = math.sqrt(mu * p)
-    r = p / (1.0 + e * math.cos(nu))
-    th = w + nu
-    sn, cn = math.sin(nu), math.cos(nu)
-    st, ct = math.sin(th), math.cos(th)
-    si, ci = math.sin(i), math.cos(i)
-    return np.array([
-        [2.0 * a * a * e * sn / h, 2.0 * a * a * p / (h * r), 0.0],
-        [p * sn / h, ((p + r) * cn + r * e) / h, 0.0],
-        [0.0, 0.0, r * ct / h],
-        [0.0, 0.0, r * st / (h * si)],
-        [-p * cn / (h * e), (p + r) * sn / (h * e), -r * st * ci / (h * si)],
-    ])
+    return np.array(_gauss_rows(el, mu))
 
 
 def auto_gains(el_des, mu, t_thrust, k_n):
@@ -219,14 +235,20 @@ def naasz_hall(chaser_r, chaser_v, target_r, target_v, mu, gains=None, *,
         gains = auto_gains(el_d, mu, t_thrust, k_n)
     dtheta = wrap_pi(theta_d - el_c.theta)
     a_tilde = phase_target_sma(el_d.a, dtheta, gains.k_n)
-    eta = np.array([el_c.a - a_tilde, el_c.e - el_d.e, el_c.i - el_d.i,
-                    wrap_pi(el_c.raan - el_d.raan), wrap_pi(el_c.argp - el_d.argp)])
-    G = gauss_matrix(el_c, mu)
-    u = -G.T @ (gains.diag() * eta)
-    un = float(np.linalg.norm(u))
+    eta = (el_c.a - a_tilde, el_c.e - el_d.e, el_c.i - el_d.i,
+           wrap_pi(el_c.raan - el_d.raan), wrap_pi(el_c.argp - el_d.argp))
+    G = _gauss_rows(el_c, mu)
+    k = (gains.k_a, gains.k_e, gains.k_i, gains.k_raan, gains.k_argp)
+    w = [k[j] * eta[j] for j in range(5)]
+    u = [-(G[0][c] * w[0] + G[1][c] * w[1] + G[2][c] * w[2] + G[3][c] * w[3] + G[4][c] * w[4])
+         for c in range(3)]
+    un = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
     if accel_max > 0.0 and un > accel_max:
-        u = u * (accel_max / un)
-    u_n = rsw_basis(chaser_r, chaser_v).T @ u
+        u = [x * (accel_max / un) for x in u]
+    O = _rsw_rows(chaser_r, chaser_v)
+    u_n = np.array([O[0][c] * u[0] + O[1][c] * u[1] + O[2][c] * u[2] for c in range(3)])
+    u = np.array(u)
+    eta = np.array(eta)
     errors = (el_c.a - el_d.a, el_c.e - el_d.e, el_c.i - el_d.i,
               wrap_pi(el_c.raan - el_d.raan), wrap_pi(el_c.argp - el_d.argp), -dtheta)
     return GuidanceOutput(u, u_n, errors, eta)
