@@ -37,12 +37,16 @@ def _resolve_scenario(name):
     for cand in (ROOT / "scenarios" / name, ROOT / "scenarios" / f"{name}.toml"):
         if cand.is_file():
             return cand
-    return p   # load_scenario reports it as not found
+    known = sorted(q.stem for q in (ROOT / "scenarios").glob("*.toml"))
+    raise OrbattError(f"scenario not found: {name} (a TOML file, or one of: {', '.join(known)})")
 
 
 def _cmd_run(args):
     from .run import run_scenario
     scen = _resolve_scenario(args.scenario)
+    from .scenario import load_scenario
+    for w in load_scenario(scen, args.set).warnings:
+        print(f"orbatt: warning: {w}", file=sys.stderr)
     out = Path(args.out) if args.out else Path("out") / scen.stem
     m = run_scenario(scen, out, algorithm=args.algorithm, overrides=args.set,
                      fmu_overrides=_parse_fmu_overrides(args.fmu), backend=args.backend,
@@ -53,8 +57,9 @@ def _cmd_run(args):
           + (", figures" if m.get("figures") else "") + ")")
     print(f"simulated {s.get('simulated_time_s', 0):.0f} s in {m['wall_time_s']:.1f} s wall "
           f"({s.get('sim_seconds_per_wall_second') or 0:.0f}x real time); "
-          f"firings {s.get('firings')}, failed checks {s.get('failed_checks')}, "
-          f"ΔV {s.get('delta_v_m_s', 0):.4f} m/s")
+          f"firings {s.get('firings')}, "
+          + (f"failed checks {s.get('failed_checks')}, " if m.get("algorithm") == "paper" else "")
+          + f"ΔV {s.get('delta_v_m_s', 0):.4f} m/s")
     if "final_rel_pos_m" in s:
         conv = s.get("convergence_orbit")
         print(f"final |relative position| {s['final_rel_pos_m']:.3f} m; "
@@ -65,7 +70,10 @@ def _cmd_run(args):
 
 def _cmd_plot(args):
     from .plots import plot_run
-    for p in plot_run(Path(args.out_dir)):
+    d = Path(args.out_dir)
+    if not (d / "results.csv").is_file():
+        raise OrbattError(f"{d}: no results.csv here (give the --out folder of an `orbatt run`)")
+    for p in plot_run(d):
         print(p)
     return 0
 
@@ -102,8 +110,6 @@ def _cmd_sweep(args):
         if not camp.is_file() and cand.is_file():
             camp = cand
     out = Path(args.out) if args.out else Path("out") / camp.stem
-    where = f"scheduler {args.scheduler}" if args.scheduler else "a local cluster"
-    print(f"campaign {camp} -> {out}/ on {where}", file=sys.stderr)
     res = run_sweep(camp, out, workers=args.workers, scheduler=args.scheduler,
                     progress=not args.no_progress and sys.stderr.isatty() or args.progress,
                     plot=not args.no_plot, retry_failed=args.retry_failed,

@@ -71,6 +71,18 @@ class _StopOnInterrupt:
         return False
 
 
+#: Files a run writes into its output folder (removed before a new run there).
+RUN_FILES = ("results.csv", "events.csv", "manifest.json")
+
+
+def clear_run_outputs(out):
+    """Remove a previous run's files from ``out`` so the folder never mixes two runs."""
+    for name in RUN_FILES:
+        (out / name).unlink(missing_ok=True)
+    for png in out.glob("*.png"):
+        png.unlink()
+
+
 def convergence(results_csv, threshold=CONVERGED_M):
     """(time [s] after which |relative position| stays below threshold or None, final |rel| [m])."""
     import csv
@@ -103,10 +115,12 @@ def run_scenario(scenario, out_dir, algorithm=None, overrides=(), fmu_overrides=
         sc = sc.replace(run=sc.run.__class__(**{**sc.run.__dict__, "algorithm": algorithm}))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    clear_run_outputs(out)
     manifest = {"scenario_file": sc.source, "scenario": sc.to_dict(), "algorithm": sc.run.algorithm,
                 "backend": backend, "fmu_overrides": dict(fmu_overrides or {}),
                 "versions": package_versions(), "start": now(), "end": None,
-                "finished": False, "interrupted": False, "error": None}
+                "finished": False, "interrupted": False, "error": None,
+                "warnings": list(sc.warnings)}
     write_manifest(out, manifest)
     wall0 = time.perf_counter()
     system = None

@@ -153,6 +153,7 @@ class Scenario:
     controller: ControllerConfig
     fmus: dict = field(default_factory=dict)        # instance -> FMU spec (model name or path)
     parameters: dict = field(default_factory=dict)  # instance -> {FMU variable: value}
+    warnings: tuple = ()                            # one-line warnings found while checking
 
     @property
     def instances(self):
@@ -294,7 +295,32 @@ def from_table(raw, src="<scenario>"):
     sc = Scenario(name=name, description=str(description), source=str(src), fmus=dict(fmus),
                   parameters={k: dict(v) for k, v in params.items()}, **parts)
     check_physics(sc, src)
-    return sc
+    return sc.replace(warnings=tuple(scenario_warnings(sc, raw, src)))
+
+
+def scenario_warnings(sc, raw, src):
+    """Values that are allowed but probably not meant (printed by the CLI, kept in the manifest)."""
+    out = []
+    run = raw.get("run", {}) if isinstance(raw.get("run", {}), dict) else {}
+    if sc.run.mode == "attitude_only" and "orbits" in run:
+        out.append(f"{src}: run.orbits is ignored in attitude_only mode (the span is run.duration_s)")
+    if sc.run.mode != "attitude_only" and "duration_s" in run:
+        out.append(f"{src}: run.duration_s is ignored in {sc.run.mode} mode (the span is run.orbits)")
+    if sc.run.mode != "guidance_only":
+        import numpy as np
+        try:
+            I = np.array(sc.attitude.inertia_kg_m2)
+            A = np.array(sc.attitude.wheel_axis)
+            J = I - A @ np.diag(sc.attitude.wheel_inertia_kg_m2) @ A.T
+            j_min = float(np.linalg.eigvalsh(0.5 * (J + J.T)).min())
+        except Exception:
+            j_min = 0.0
+        k2 = sc.controller.k2_N_m_s
+        if j_min > 0.0 and k2 > 0.0 and sc.run.attitude_step_s * k2 / j_min > 1.0:
+            out.append(f"{src}: run.attitude_step_s = {sc.run.attitude_step_s:g} s is longer than J_min/k2 = "
+                       f"{j_min / k2:.3g} s: the sampled attitude loop (rate pole k2/J) will be inaccurate "
+                       f"or unstable; SPEC §4 advises <= 0.5 s")
+    return out
 
 
 def load_scenario(path, overrides=()):
@@ -308,6 +334,9 @@ def load_scenario(path, overrides=()):
         raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{path}: not UTF-8 text: {exc}") from None
+    if not raw:
+        raise ScenarioError(f"{path}: the scenario file is empty (start from one in scenarios/, "
+                            f"e.g. scenarios/paper_coupled.toml)")
     raw = apply_overrides(raw, overrides)
     return from_table(raw, str(path))
 

@@ -98,7 +98,10 @@ def resolve_fmu(spec, base_dir=None, build=True):
     if not spec.endswith(".fmu"):
         fmu_dir = Path(os.environ.get("ORBATT_FMU_DIR", build_mod.FMU_DIR))
         if build and (build_mod.SOURCES / f"{spec}.py").is_file():
-            path, _ = build_mod.build_fmu(spec, dest=fmu_dir)
+            path, built = build_mod.build_fmu(spec, dest=fmu_dir)
+            if built:
+                import sys
+                print(f"orbatt: built {path} from fmu_sources/", file=sys.stderr)
             return path
         path = fmu_dir / f"{spec}.fmu"
         if not path.is_file():

@@ -70,12 +70,47 @@ def test_wrong_type_names_the_field(tmp_path):
     ("run.attitude_step_s=-1", "run.attitude_step_s"),
     ("guidance.nope=1", "nope"),
 ])
-def test_non_physical_or_unknown_override_is_refused(override, fragment):
-    one_line_error(orbatt("run", "paper_coupled", "--set", override, "--no-plot"), fragment)
+def test_non_physical_or_unknown_override_is_refused(override, fragment, tmp_path):
+    one_line_error(orbatt("run", "paper_coupled", "--set", override, "--no-plot", "--out", tmp_path), fragment)
 
 
-def test_missing_fmu_is_named():
-    one_line_error(orbatt("run", "paper_coupled", "--fmu", "chaser=does_not_exist.fmu"), "does_not_exist.fmu")
+def test_missing_fmu_is_named(tmp_path):
+    one_line_error(orbatt("run", "paper_coupled", "--fmu", "chaser=does_not_exist.fmu", "--out", tmp_path),
+                   "does_not_exist.fmu")
+
+
+def test_empty_scenario_is_refused(tmp_path):
+    empty = tmp_path / "empty.toml"
+    empty.write_text("")
+    one_line_error(orbatt("run", empty, "--out", tmp_path), "empty.toml", "empty")
+
+
+def test_unknown_scenario_name_lists_the_known_ones(tmp_path):
+    one_line_error(orbatt("run", "paper_coupeld", "--out", tmp_path), "paper_coupeld", "paper_coupled")
+
+
+def test_plot_of_a_folder_without_results_is_one_line(tmp_path):
+    one_line_error(orbatt("plot", tmp_path / "nowhere"), "nowhere", "results.csv")
+
+
+def test_suspicious_values_warn_but_run(tmp_path):
+    res = orbatt("run", "paper_attitude_only", "--set", "run.orbits=2", "--set", "run.duration_s=20",
+                 "--set", "run.attitude_step_s=2.0", "--no-plot", "--out", tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert "run.orbits is ignored in attitude_only mode" in res.stderr
+    assert "attitude_step_s = 2 s is longer than J_min/k2" in res.stderr
+    man = json.loads((tmp_path / "manifest.json").read_text())
+    assert len(man["warnings"]) == 2
+
+
+def test_a_failed_run_does_not_leave_an_earlier_run_behind(tmp_path):
+    ok = orbatt("run", "paper_guidance_only", "--set", "run.orbits=0.2", "--out", tmp_path)
+    assert ok.returncode == 0 and (tmp_path / "relative_position.png").is_file()
+    one_line_error(orbatt("run", "paper_guidance_only", "--set", "parameters.chaser.thrust_gain=2",
+                          "--out", tmp_path), "thrust_gain")
+    man = json.loads((tmp_path / "manifest.json").read_text())
+    assert man["finished"] is False
+    assert not (tmp_path / "results.csv").exists() and not list(tmp_path.glob("*.png"))
 
 
 def test_fmu_in_the_wrong_role_is_refused_before_instantiation(tmp_path):
@@ -88,8 +123,8 @@ def test_fmu_in_the_wrong_role_is_refused_before_instantiation(tmp_path):
     assert line
 
 
-def test_variable_that_does_not_exist_is_named():
-    one_line_error(orbatt("run", "paper_coupled", "--set", "parameters.chaser.thrust_gain=2"),
+def test_variable_that_does_not_exist_is_named(tmp_path):
+    one_line_error(orbatt("run", "paper_coupled", "--set", "parameters.chaser.thrust_gain=2", "--out", tmp_path),
                    "parameters.chaser.thrust_gain", "KeplerOrbit.fmu")
 
 
