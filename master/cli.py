@@ -62,9 +62,11 @@ def _cmd_run(args):
           + f"ΔV {s.get('delta_v_m_s', 0):.4f} m/s")
     if "final_rel_pos_m" in s:
         conv = s.get("convergence_orbit")
-        print(f"final |relative position| {s['final_rel_pos_m']:.3f} m; "
-              + (f"below {s['converged_below_m']:g} m from orbit {conv:.2f} on" if conv is not None
-                 else f"not converged below {s['converged_below_m']:g} m"))
+        slot = "" if abs(s["final_slot_error_m"] - s["final_rel_pos_m"]) < 1e-6 else \
+            f", {s['final_slot_error_m']:.3f} m from the formation slot"
+        print(f"final |relative position| {s['final_rel_pos_m']:.3f} m{slot}; "
+              + (f"within {s['converged_below_m']:g} m of the slot from orbit {conv:.2f} on" if conv is not None
+                 else f"not within {s['converged_below_m']:g} m of the slot"))
     return 0
 
 

@@ -3,7 +3,8 @@
 They mirror the paper's figures: relative position in the target's O frame
 (Figs. 2, 9), a − a* (3, 10), thrust magnitude (4, 11) and direction (5),
 MRPs (6), body rates (7), wheel torques (8) and the pointing error at each
-firing with the limit drawn (12).
+firing with the limit drawn (12); plus the attitude error and the wheel
+momentum, which a GNC engineer checks first.
 """
 import csv
 import json
@@ -74,30 +75,35 @@ def plot_run(out_dir):
         ax1.legend()
         ax1.grid(True, alpha=0.3)
         rn = np.sqrt(sum(res[c][m].astype(float) ** 2 for c in ("rel_pos_radial_m", "rel_pos_along_m", "rel_pos_cross_m")))
-        ax2.semilogy(xs, np.maximum(rn, 1e-3), color="k")
+        ax2.semilogy(xs, np.maximum(rn, 1e-3), color="k", label="|chaser − target|")
+        if "slot_error_m" in res:
+            se = res["slot_error_m"][m].astype(float)
+            if np.nanmax(np.abs(se - rn)) > 1e-3:
+                ax2.semilogy(xs, np.maximum(se, 1e-3), color="tab:purple", label="distance to the formation slot")
         ax2.axhline(10.0, color="r", ls="--", lw=1, label="10 m")
-        ax2.set_ylabel("|relative position| [m]")
+        ax2.set_ylabel("distance [m]")
         ax2.set_xlabel(xlabel)
         ax2.legend()
         ax2.grid(True, which="both", alpha=0.3)
         save(fig, "relative_position.png", "Relative position in the target's orbital frame")
 
         fig, ax = plt.subplots(figsize=(9, 4))
-        ax.plot(xs, res["a_chaser_m"][m] - res["a_target_m"][m])
-        ax.set_ylabel("a − a* [m]")
+        ax.plot(xs, res["a_chaser_m"][m] - res["a_target_m"][m], lw=0.8)
+        ax.set_ylabel("a_chaser − a_target [m]")
         ax.set_xlabel(xlabel)
         ax.grid(True, alpha=0.3)
-        save(fig, "semi_major_axis.png", "Semi-major axis, chaser minus target")
+        save(fig, "semi_major_axis.png", "Semi-major axis difference")
 
         fig, ax = plt.subplots(figsize=(9, 4))
-        ax.step(xs, res["thrust_N"][m] * 1e3, where="post")
-        ax.set_ylabel("thrust [mN]")
+        thr = res["thrust_N"].astype(float)
+        fire = m & (thr > 0)
+        ax.semilogy(x[fire], thr[fire] * 1e3, ".", ms=3)
+        ax.set_ylabel("thrust while firing [mN] (log)")
         ax.set_xlabel(xlabel)
-        ax.grid(True, alpha=0.3)
-        save(fig, "thrust_magnitude.png", "Thrust magnitude")
+        ax.grid(True, which="both", alpha=0.3)
+        save(fig, "thrust_magnitude.png", "Thrust magnitude at each firing")
 
         fig, ax = plt.subplots(figsize=(9, 4))
-        fire = m & (res["thrust_N"].astype(float) > 0)
         for col, lab in (("thrust_dir_radial", "radial"), ("thrust_dir_along", "along-track"),
                          ("thrust_dir_cross", "cross-track")):
             ax.plot(x[fire], res[col][fire], ".", ms=3, label=lab)
@@ -109,18 +115,45 @@ def plot_run(out_dir):
         save(fig, "thrust_direction.png", "Thrust direction while firing")
 
     if "sigma[1]" in res:
-        for cols, fname, ylabel, title, scale in (
-                (["sigma[1]", "sigma[2]", "sigma[3]"], "mrp.png", "σ_B/N", "Modified Rodrigues Parameters", 1.0),
-                (["omega[1]", "omega[2]", "omega[3]"], "body_rates.png", "ω_B/N in B [rad/s]", "Body rates", 1.0),
-                (["wheel_torque[1]", "wheel_torque[2]", "wheel_torque[3]"], "wheel_torques.png",
-                 "wheel motor torque [mN·m]", "Wheel torques", 1e3)):
+        ctrl = sc.get("controller", {})
+        tmax = ctrl.get("torque_max_N_m") if ctrl.get("saturate") else None
+        fig, ax = plt.subplots(figsize=(9, 4))
+        for k in (1, 2, 3):
+            ax.plot(x, res[f"sigma[{k}]"], lw=0.8, label=f"σ{k}")
+        ax.set_ylabel("σ_B/N (MRP, shadow set |σ| ≤ 1)")
+        ax.set_xlabel(xlabel)
+        ax.legend()
+        ax.grid(True, alpha=0.3)
+        save(fig, "mrp.png", "Modified Rodrigues Parameters")
+
+        if "attitude_error_deg" in res:
             fig, ax = plt.subplots(figsize=(9, 4))
-            for k, c in enumerate(cols, 1):
-                ax.plot(x, res[c] * scale, lw=0.8, label=f"{k}")
-            ax.set_ylabel(ylabel)
+            ae = res["attitude_error_deg"].astype(float)
+            ax.semilogy(x, np.maximum(ae, 1e-12), lw=0.8, color="k")
+            ax.set_ylabel("attitude error Φ(σ_B/R) [deg] (log)")
             ax.set_xlabel(xlabel)
-            ax.legend(title="axis")
-            ax.grid(True, alpha=0.3)
+            ax.grid(True, which="both", alpha=0.3)
+            save(fig, "attitude_error.png", "Attitude error relative to the desired attitude")
+
+        for cols, fname, ylabel, title, scale, limit in (
+                ("omega", "body_rates.png", "ω_B/N [rad/s]", "Body rates (in B)", 1.0, None),
+                ("wheel_torque", "wheel_torques.png", "g_a [mN·m]", "Wheel motor torques", 1e3,
+                 None if tmax is None else tmax * 1e3),
+                ("h_wheel", "wheel_momentum.png", "h_a [mN·m·s]", "Wheel angular momentum", 1e3, None)):
+            if f"{cols}[1]" not in res:
+                continue
+            fig, axes = plt.subplots(3, 1, figsize=(9, 6.5), sharex=True)
+            for k, ax in enumerate(axes, 1):
+                ax.plot(x, res[f"{cols}[{k}]"] * scale, lw=0.8, color=f"C{k - 1}")
+                if limit is not None:
+                    for sgn in (1, -1):
+                        ax.axhline(sgn * limit, color="r", ls="--", lw=0.8)
+                ax.set_ylabel(f"{ylabel.split(' ')[0]}{k} {ylabel.split(' ', 1)[1]}")
+                ax.grid(True, alpha=0.3)
+            if limit is not None:
+                axes[0].plot([], [], "r--", lw=0.8, label=f"±torque_max = {limit:g} mN·m")
+                axes[0].legend(loc="upper right")
+            axes[-1].set_xlabel(xlabel)
             save(fig, fname, title)
 
     if ev and has_orbit and "sigma[1]" in res:

@@ -15,14 +15,17 @@ from pathlib import Path
 
 import numpy as np
 
-from orbatt_core.elements import rsw_basis
+from orbatt_core.elements import coe2rv, rsw_basis, rv2coe
+from orbatt_core.guidance import desired_elements
 from orbatt_core.kepler import semi_major_axis
 
-ORBIT_COLUMNS = ["rel_pos_radial_m", "rel_pos_along_m", "rel_pos_cross_m", "a_chaser_m", "a_target_m",
+ORBIT_COLUMNS = ["rel_pos_radial_m", "rel_pos_along_m", "rel_pos_cross_m", "slot_error_m",
+                 "a_chaser_m", "a_target_m",
                  "thrust_N", "thrust_dir_radial", "thrust_dir_along", "thrust_dir_cross",
                  "accel_cmd_m_s2"]
 ATTITUDE_COLUMNS = ["sigma[1]", "sigma[2]", "sigma[3]", "omega[1]", "omega[2]", "omega[3]",
-                    "wheel_torque[1]", "wheel_torque[2]", "wheel_torque[3]", "attitude_error_deg"]
+                    "wheel_torque[1]", "wheel_torque[2]", "wheel_torque[3]",
+                    "h_wheel[1]", "h_wheel[2]", "h_wheel[3]", "attitude_error_deg"]
 EVENT_COLUMNS = ["time", "event", "pointing_error_deg", "slew_time_s"]
 EVENTS = ("slew_start", "check_pass", "check_fail", "fire_start", "fire_end", "coast")
 
@@ -53,11 +56,13 @@ class Recorder:
         Chaser mass, for thrust in N.
     """
 
-    def __init__(self, out_dir, has_orbits, has_attitude, mass_kg=1.0, flush_every=200):
+    def __init__(self, out_dir, has_orbits, has_attitude, mass_kg=1.0, flush_every=200,
+                 offsets=(0.0,) * 6):
         self.dir = Path(out_dir)
         self.dir.mkdir(parents=True, exist_ok=True)
         self.has_orbits, self.has_attitude = has_orbits, has_attitude
         self.mass = mass_kg
+        self.offsets = tuple(offsets)
         cols = ["time"]
         if has_orbits:
             cols += ORBIT_COLUMNS
@@ -93,6 +98,7 @@ class Recorder:
                 an = float(np.linalg.norm(acc))
                 d = O @ acc / an if an > 0.0 else np.zeros(3)
                 vals += [f"{x:.6f}" for x in rel]
+                vals.append(f"{self.slot_error(rel, rt, vt, O, mu):.6f}")
                 vals += [f"{semi_major_axis(rc, vc, mu):.4f}", f"{semi_major_axis(rt, vt, mu):.4f}",
                          f"{self.mass * an:.6e}"] + [f"{x:.6f}" for x in d]
                 vals.append("" if accel_cmd_norm is None else f"{accel_cmd_norm:.6e}")
@@ -101,6 +107,7 @@ class Recorder:
         if self.has_attitude:
             vals += [f"{x:.10g}" for x in system.sigma] + [f"{x:.10g}" for x in system.omega]
             vals += [f"{x:.8g}" for x in system.wheel_torque]
+            vals += [f"{x:.8g}" for x in system.h_wheel]
             vals.append("" if attitude_error is None else f"{math.degrees(attitude_error):.6g}")
         if self.has_orbits and self.has_attitude:
             vals.append("" if pointing_error is None else f"{math.degrees(pointing_error):.6g}")
@@ -109,6 +116,18 @@ class Recorder:
         self._since_flush += 1
         if self._since_flush >= self.flush_every:
             self.flush()
+
+    def slot_error(self, rel, rt, vt, O, mu):
+        """[m] distance from the chaser to its formation slot (|relative position| for a rendezvous).
+
+        The slot is where the desired elements (target elements + the guidance's
+        offsets, SPEC §2.2) put the chaser now, expressed in the target's O frame.
+        """
+        if not any(self.offsets):
+            return float(np.linalg.norm(rel))
+        el_d, _ = desired_elements(rv2coe(rt, vt, mu), self.offsets)
+        rd, _ = coe2rv(el_d, mu)
+        return float(np.linalg.norm(rel - O @ (rd - np.asarray(rt))))
 
     def event(self, t, name, pointing_error=None, slew_time=None):
         self.events[name] += 1

@@ -84,21 +84,37 @@ def clear_run_outputs(out):
 
 
 def convergence(results_csv, threshold=CONVERGED_M):
-    """(time [s] after which |relative position| stays below threshold or None, final |rel| [m])."""
+    """(time [s] after which the distance to the slot stays below threshold or None, final distance [m]).
+
+    The distance is ``slot_error_m``: |relative position| for a rendezvous, the
+    distance to the formation slot otherwise."""
     import csv
     last_above, first_after, final = 0.0, None, None
     with open(results_csv, newline="") as f:
         for row in csv.DictReader(f):
-            if not row.get("rel_pos_radial_m"):
+            if not row.get("slot_error_m"):
                 continue
             t = float(row["time"])
-            r = math.sqrt(sum(float(row[c]) ** 2 for c in ("rel_pos_radial_m", "rel_pos_along_m", "rel_pos_cross_m")))
+            r = float(row["slot_error_m"])
             final = r
             if r >= threshold:
                 last_above, first_after = t, None
             elif first_after is None:
                 first_after = t
     return first_after, final
+
+
+def final_relative_position(results_csv):
+    """[m] |chaser − target| on the last row that has the orbit columns."""
+    import csv
+    last = None
+    with open(results_csv, newline="") as f:
+        for row in csv.DictReader(f):
+            if row.get("rel_pos_radial_m"):
+                last = row
+    if last is None:
+        return None
+    return math.sqrt(sum(float(last[c]) ** 2 for c in ("rel_pos_radial_m", "rel_pos_along_m", "rel_pos_cross_m")))
 
 
 def run_scenario(scenario, out_dir, algorithm=None, overrides=(), fmu_overrides=None, backend="fmi",
@@ -133,7 +149,13 @@ def run_scenario(scenario, out_dir, algorithm=None, overrides=(), fmu_overrides=
         manifest["fmus"] = system.fmu_info
         manifest["parameters_not_in_fmu"] = system.skipped_parameters
         write_manifest(out, manifest)
-        rec = Recorder(out, system.has_orbits, system.has_attitude, sc.spacecraft.mass_kg)
+        offsets = (0.0,) * 6
+        if system.has_orbits:
+            from .system import role_parameters
+            g = role_parameters(sc, "guidance")
+            offsets = tuple(g[k] for k in ("offset_a", "offset_e", "offset_i", "offset_raan",
+                                           "offset_argp", "offset_theta"))
+        rec = Recorder(out, system.has_orbits, system.has_attitude, sc.spacecraft.mass_kg, offsets=offsets)
         bar, update = _progress_bar(sc, progress)
 
         def prog(t):
@@ -185,7 +207,8 @@ def run_scenario(scenario, out_dir, algorithm=None, overrides=(), fmu_overrides=
                     summary["converged_below_m"] = CONVERGED_M
                     summary["convergence_time_s"] = t_conv
                     summary["convergence_orbit"] = None if t_conv is None else t_conv / target_period(sc)
-                    summary["final_rel_pos_m"] = final
+                    summary["final_slot_error_m"] = final
+                    summary["final_rel_pos_m"] = final_relative_position(out / "results.csv")
             write_manifest(out, manifest)
     if plot:
         from .plots import plot_run

@@ -224,6 +224,7 @@ class FMISystem:
             y = self._att_get()
             self._ctrl_set(y)
             self.sigma, self.omega = tuple(y[0:3]), tuple(y[3:6])
+            self.h_wheel = tuple(y[9:12])
             self.wheel_torque = ZERO3
         self.has_gate = "gate" in I
         if self.has_gate:
@@ -267,6 +268,7 @@ class FMISystem:
         self.ctrl.do_step(t, h)
         self.wheel_torque = g
         self.sigma, self.omega = (y[0], y[1], y[2]), (y[3], y[4], y[5])
+        self.h_wheel = (y[9], y[10], y[11])
 
     # -- thrust gate (fixed-step algorithm): guidance → gate → controller and chaser
     def gate_command(self, u):
@@ -378,6 +380,10 @@ class CoreSystem:
                                                             ZERO3, h, self.sc.attitude.max_substep_s)
         self.omega = att_core.body_rate(self.body, self.h_b, self.h_a)
         self.wheel_torque = g
+
+    @property
+    def h_wheel(self):
+        return self.h_a
 
     def close(self):
         pass

@@ -165,10 +165,10 @@ def test_run_and_plot_write_the_figures(tmp_path):
     assert res.returncode == 0, res.stderr
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
     for name in ("relative_position.png", "semi_major_axis.png", "thrust_magnitude.png",
-                 "thrust_direction.png", "mrp.png", "body_rates.png", "wheel_torques.png",
-                 "pointing_error.png"):
+                 "thrust_direction.png", "mrp.png", "attitude_error.png", "body_rates.png",
+                 "wheel_torques.png", "wheel_momentum.png", "pointing_error.png"):
         assert name in pngs
     for p in tmp_path.glob("*.png"):
         p.unlink()
     res = orbatt("plot", tmp_path)
-    assert res.returncode == 0 and len(list(tmp_path.glob("*.png"))) == 8
+    assert res.returncode == 0 and len(list(tmp_path.glob("*.png"))) == 10

@@ -126,14 +126,19 @@ def test_formation_maneuver_reaches_and_holds_its_slot(runs):
     assert abs(max(cross) - 200.0) < 25.0 and abs(min(cross) + 200.0) < 25.0
     assert max(abs(x) for x in radial) < 25.0
     assert m["summary"]["firings_above_limit"] == 0
+    # distance to the slot (slot_error_m): from 1.5 km down to tens of metres, still shrinking
+    slot = [float(r["slot_error_m"]) for r in rows]
+    assert slot[0] > 1400.0 and max(float(r["slot_error_m"]) for r in last_orbit) < 25.0
+    prev_orbit = [float(r["slot_error_m"]) for r in rows if t_end - 2 * period < float(r["time"]) <= t_end - period]
+    assert max(float(r["slot_error_m"]) for r in last_orbit) < max(prev_orbit)
 
 
 def test_results_and_manifest_are_complete(runs):
     m, out = runs("paper_coupled", "paper")
     cols = list(_rows(out)[0].keys())
     for c in ["time", "rel_pos_radial_m", "rel_pos_along_m", "rel_pos_cross_m", "a_chaser_m", "a_target_m",
-              "thrust_N", "thrust_dir_radial", "thrust_dir_along", "thrust_dir_cross",
-              "sigma[1]", "sigma[2]", "sigma[3]", "omega[1]", "omega[2]", "omega[3]",
+              "thrust_N", "thrust_dir_radial", "thrust_dir_along", "thrust_dir_cross", "slot_error_m",
+              "h_wheel[1]", "sigma[1]", "sigma[2]", "sigma[3]", "omega[1]", "omega[2]", "omega[3]",
               "wheel_torque[1]", "wheel_torque[2]", "wheel_torque[3]", "pointing_error_deg"]:
         assert c in cols
     man = json.loads((out / "manifest.json").read_text())
