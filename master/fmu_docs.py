@@ -56,6 +56,15 @@ REFERENCES = [
 ]
 
 
+#: Models whose code imports numpy (the others need only the standard library).
+NEEDS_NUMPY = {"NaaszHallGuidance", "WheelRigidBody", "LyapunovMRPController", "MRPFeedbackController"}
+
+
+def host_note(model):
+    need = "which must import numpy" if model in NEEDS_NUMPY else "(standard library only; no numpy needed)"
+    return f"This FMU is a pythonfmu FMU: it runs in the host's Python, {need}."
+
+
 def role_of(model):
     for role, reqs in ROLES.items():
         names = {p.name for p in PORTS[model]}
@@ -66,7 +75,7 @@ def role_of(model):
 
 def markdown(model):
     lines = [f"# {model}", "", DESCRIPTIONS[model], "", f"Role: `{role_of(model)}` (SPEC §2). "
-             "This FMU is a pythonfmu FMU: it runs in the host's Python, which must import numpy.", "",
+             + host_note(model), "",
              "| vr | name | causality | unit | start | description |", "|---|---|---|---|---|---|"]
     for vr, p in enumerate(PORTS[model]):
         lines.append(f"| {vr} | `{p.name}` | {p.causality} | {p.unit or '-'} | {p.start:.10g} | {p.description} |")
@@ -84,8 +93,8 @@ def html_page(model):
     refs = "".join(f"<li>{html.escape(r)}</li>" for r in REFERENCES)
     return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{model}</title></head><body>"
             f"<h1>{model}</h1><p>{html.escape(DESCRIPTIONS[model])}</p>"
-            f"<p>Role: <code>{role_of(model)}</code>. A pythonfmu FMU: it runs in the host's Python, "
-            f"which must import numpy.</p><table border='1' cellspacing='0' cellpadding='3'>"
+            f"<p>Role: <code>{role_of(model)}</code>. {html.escape(host_note(model))}</p>"
+            f"<table border='1' cellspacing='0' cellpadding='3'>"
             f"<tr><th>vr</th><th>name</th><th>causality</th><th>unit</th><th>start</th><th>description</th></tr>"
             f"{rows}</table><h2>Equations</h2><ul>{eqs}</ul><h2>References</h2><ul>{refs}</ul></body></html>\n")
 
