@@ -7,7 +7,6 @@ not apply (e.g. a Python host that has numpy).
 import re
 import subprocess
 import zipfile
-from pathlib import Path
 
 from .fmu import read_description
 

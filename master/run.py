@@ -89,7 +89,7 @@ def convergence(results_csv, threshold=CONVERGED_M):
     The distance is ``slot_error_m``: |relative position| for a rendezvous, the
     distance to the formation slot otherwise."""
     import csv
-    last_above, first_after, final = 0.0, None, None
+    first_after, final = None, None
     with open(results_csv, newline="") as f:
         for row in csv.DictReader(f):
             if not row.get("slot_error_m"):
@@ -98,7 +98,7 @@ def convergence(results_csv, threshold=CONVERGED_M):
             r = float(row["slot_error_m"])
             final = r
             if r >= threshold:
-                last_above, first_after = t, None
+                first_after = None
             elif first_after is None:
                 first_after = t
     return first_after, final

@@ -323,7 +323,7 @@ class CoreSystem:
             self.offsets = tuple(p[k] for k in ("offset_a", "offset_e", "offset_i", "offset_raan",
                                                  "offset_argp", "offset_theta"))
         if self.has_attitude:
-            a, c = sc.attitude, sc.controller
+            a = sc.attitude
             self.body = att_core.make_wheel_body(a.inertia_kg_m2, a.wheel_inertia_kg_m2, a.wheel_axis)
             self.cbody = att_core.make_wheel_body(a.inertia_kg_m2, a.wheel_inertia_kg_m2, a.wheel_axis,
                                                   need_axis_inverse=True)

@@ -89,11 +89,25 @@ def lyapunov_control(body, k1, k2, sigma, omega, h_b, sigma_ref, omega_ref=(0.0,
     rhs = (hw[0] + ext_torque[0] + k1 * ds[0] + k2 * dw[0],
            hw[1] + ext_torque[1] + k1 * ds[1] + k2 * dw[1],
            hw[2] + ext_torque[2] + k1 * ds[2] + k2 * dw[2])
-    g = matvec(body.Ainv, rhs)
+    return finish_control(body, matvec(body.Ainv, rhs), ds, torque_max, saturate,
+                          "sigma, omega, h_body, sigma_ref, omega_ref or ext_torque")
+
+
+def finish_control(body, g, ds, torque_max, saturate, inputs):
+    """Common end of the attitude control laws: NaN check, saturation, slew estimate.
+
+    Parameters
+    ----------
+    g : tuple of 3 float
+        [N m] unsaturated wheel motor torques.
+    ds : tuple of 3 float
+        σ_B/R.
+    inputs : str
+        The law's inputs, named in the error message.
+    """
     if not all_finite(g):
         # checked before clipping: min/max would silently turn NaN into ±torque_max
-        raise NonFiniteError("wheel torque is not finite: a controller input (sigma, omega, h_body, "
-                             "sigma_ref, omega_ref or ext_torque) is NaN or infinite")
+        raise NonFiniteError(f"wheel torque is not finite: a controller input ({inputs}) is NaN or infinite")
     if saturate and torque_max > 0.0:
         g = tuple(max(-torque_max, min(torque_max, x)) for x in g)
     phi = principal_angle(ds)

@@ -5,7 +5,7 @@ value references never move. The master checks FMUs against the role
 contracts (SPEC §2) read from the same tables. Plain data: no FMI imports.
 """
 from dataclasses import dataclass
-from typing import Optional, Tuple
+from typing import Optional
 
 
 @dataclass(frozen=True)

@@ -43,10 +43,9 @@ The FMU's default gains K = 1 N m, P = 1.5 N m s give, on the SPEC §4 inertia
 (just over-damped), with a fastest rate pole P/J ≈ 1 rad/s that a 0.5 s
 communication step samples comfortably.
 """
-from .controller import ControlOutput, rate_error, slew_time_estimate
-from .errors import NonFiniteError
-from .mrp import principal_angle, relative_mrp
-from .vec import all_finite, cross, matvec
+from .controller import finish_control, rate_error
+from .mrp import relative_mrp
+from .vec import cross, matvec
 
 
 def mrp_feedback_control(body, K, P, sigma, omega, h_wheel, sigma_ref, omega_ref=(0.0, 0.0, 0.0),
@@ -106,13 +105,5 @@ def mrp_feedback_control(body, K, P, sigma, omega, h_wheel, sigma_ref, omega_ref
         ff = matvec(body.J, cross(wr, w))      # −J(ω × ω_r) = J(ω_r × ω)
     # −L = K δσ + P δω − ff − gyro + g_e, and g_a = A⁻¹(−L)
     minus_L = tuple(K * ds[k] + P * dw[k] - ff[k] - gyro[k] + ext_torque[k] for k in range(3))
-    g = matvec(body.Ainv, minus_L)
-    if not all_finite(g):
-        # before clipping, which would turn NaN into ±torque_max
-        raise NonFiniteError("wheel torque is not finite: a controller input (sigma, omega, h_wheel, "
-                             "sigma_ref, omega_ref or ext_torque) is NaN or infinite")
-    if saturate and torque_max > 0.0:
-        g = tuple(max(-torque_max, min(torque_max, x)) for x in g)
-    phi = principal_angle(ds)
-    t_slew = slew_time_estimate(phi, body.i_max, torque_max) if torque_max > 0.0 else 0.0
-    return ControlOutput(g, ds, phi, t_slew)
+    return finish_control(body, matvec(body.Ainv, minus_L), ds, torque_max, saturate,
+                          "sigma, omega, h_wheel, sigma_ref, omega_ref or ext_torque")
