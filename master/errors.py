@@ -15,3 +15,7 @@ class FMUError(OrbattError):
 
 class BuildError(OrbattError):
     """Building an FMU from fmu_sources failed."""
+
+
+class CampaignError(OrbattError):
+    """A campaign file (orbatt sweep) is missing, malformed, or has a bad or unknown key."""

@@ -1,0 +1,407 @@
+"""Campaign files: Monte Carlo and grid parameter studies over one scenario.
+
+A campaign is a TOML file (see ``docs/sweep.md``)::
+
+    scenario = "paper_guidance_only"   # name in scenarios/ or a path relative to this file
+    samples = 8                        # random draws (per grid point when [grid] is given)
+    seed = 1
+    set = ["run.orbits=3"]             # fixed overrides applied to every sample
+    metrics = ["convergence_orbit", "delta_v_m_s"]   # default: all of METRICS
+    converged_below_m = 10.0           # threshold of convergence_orbit / convergence_time_s
+
+    [dispersions]
+    "chaser.along_track_lead_km" = { normal = [2.0, 0.2] }
+    "guidance.k_n" = { uniform = [0.03, 0.07] }
+    "spacecraft.pointing_limit_deg" = { values = [3.0, 5.0] }   # random choice
+    "chaser.da_m" = { cycle = [0.0, 50.0] }                     # sample i takes cycle[i % n]
+
+    [grid]                                  # full factorial, outer loop
+    "guidance.t_thrust_s" = [50.0, 100.0]
+
+Everything is checked before anything runs: unknown keys, dotted keys the
+scenario does not have (validated through :func:`master.scenario.apply_overrides`
+and the scenario dataclasses), values of the wrong type and malformed
+distributions are refused with a :class:`CampaignError` naming the file and
+the key. Physical sense is *not* checked here: a sample whose scenario
+``check_physics`` refuses is a failed sample, recorded as such.
+
+All samples are generated up front with ``numpy.random.default_rng(seed)``, so
+the same file gives the same samples whatever the number of workers.
+"""
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
+from . import scenario as scenario_mod
+from .errors import CampaignError, OrbattError
+
+#: Metrics of one run, in the order they are written to runs.csv.
+METRICS = ("convergence_orbit", "convergence_time_s", "final_rel_pos_m", "delta_v_m_s", "burn_time_s",
+           "firings", "failed_checks", "max_pointing_error_at_firing_deg", "firings_above_limit",
+           "simulated_time_s", "wall_time_s", "cpu_time_s")
+
+#: Distributions of a [dispersions] entry: name → number of parameters (None = a list of any length).
+DISTRIBUTIONS = {"normal": 2, "uniform": 2, "values": None, "cycle": None}
+
+TOP_KEYS = ("scenario", "description", "samples", "seed", "set", "metrics", "converged_below_m",
+            "algorithm", "backend", "dispersions", "grid")
+
+#: [m] default threshold of convergence_orbit (as in master.run).
+CONVERGED_M = 10.0
+
+
+@dataclass(frozen=True)
+class Dispersion:
+    key: str            # dotted scenario key, e.g. "guidance.k_n"
+    kind: str           # one of DISTRIBUTIONS
+    args: tuple         # (mean, sd) | (lo, hi) | values
+
+
+@dataclass(frozen=True)
+class Sample:
+    index: int
+    values: dict        # dotted key → sampled value (grid and dispersions), file order
+    overrides: tuple    # campaign `set` + one "key=value" per sampled value (as `orbatt run --set`)
+
+
+@dataclass(frozen=True)
+class Campaign:
+    path: str
+    scenario_path: str
+    description: str = ""
+    samples: int = 1
+    seed: int = 0
+    set: tuple = ()
+    metrics: tuple = METRICS
+    converged_below_m: float = CONVERGED_M
+    algorithm: object = None
+    backend: str = "fmi"
+    dispersions: tuple = ()      # of Dispersion
+    grid: tuple = ()             # of (key, tuple(values))
+    raw_scenario: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def name(self):
+        return Path(self.path).stem
+
+    @property
+    def parameters(self):
+        """Dotted keys that vary between samples: grid keys first, then dispersions."""
+        return tuple(k for k, _ in self.grid) + tuple(d.key for d in self.dispersions)
+
+    @property
+    def n_samples(self):
+        n_grid = math.prod(len(v) for _, v in self.grid) if self.grid else 1
+        return n_grid * self.samples
+
+    def to_dict(self):
+        d = dataclasses.asdict(self)
+        d.pop("raw_scenario")
+        d["dispersions"] = [{"key": x.key, x.kind: list(x.args)} for x in self.dispersions]
+        d["grid"] = {k: list(v) for k, v in self.grid}
+        return d
+
+    # ------------------------------------------------------------ samples
+    def generate(self):
+        """All samples, in index order. Deterministic in ``seed``."""
+        import numpy as np
+        n = self.n_samples
+        rng = np.random.default_rng(self.seed)
+        draws = {}
+        for d in self.dispersions:
+            if d.kind == "normal":
+                draws[d.key] = [float(x) for x in rng.normal(d.args[0], d.args[1], size=n)]
+            elif d.kind == "uniform":
+                draws[d.key] = [float(x) for x in rng.uniform(d.args[0], d.args[1], size=n)]
+            elif d.kind == "values":
+                picks = rng.integers(0, len(d.args), size=n)
+                draws[d.key] = [d.args[int(j)] for j in picks]
+            else:  # cycle
+                draws[d.key] = [d.args[i % len(d.args)] for i in range(n)]
+        grid_points = list(itertools.product(*(v for _, v in self.grid))) if self.grid else [()]
+        out = []
+        for i in range(n):
+            values = dict(zip((k for k, _ in self.grid), grid_points[i // self.samples]))
+            for d in self.dispersions:
+                values[d.key] = draws[d.key][i]
+            overrides = tuple(self.set) + tuple(f"{k}={toml_value(v)}" for k, v in values.items())
+            out.append(Sample(index=i, values=values, overrides=overrides))
+        return out
+
+    def resolve(self, sample):
+        """(Scenario or None, hash, error or None) of a sample.
+
+        The hash is a SHA-256 (16 hex digits) of the resolved scenario (its
+        dataclasses as JSON, without the file path) or, when the scenario is
+        refused, of the raw table after overrides.
+        """
+        try:
+            raw = scenario_mod.apply_overrides(self.raw_scenario, sample.overrides)
+        except OrbattError as exc:
+            return None, _hash({"error": str(exc), "overrides": list(sample.overrides)}), str(exc)
+        try:
+            sc = scenario_mod.from_table(raw, self.scenario_path)
+        except OrbattError as exc:
+            return None, _hash({"raw": raw, "algorithm": self.algorithm, "backend": self.backend}), str(exc)
+        if self.algorithm:
+            sc = sc.replace(run=dataclasses.replace(sc.run, algorithm=self.algorithm))
+        d = sc.to_dict()
+        d.pop("source", None)
+        return sc, _hash({"scenario": d, "backend": self.backend}), None
+
+
+def _hash(obj):
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def toml_value(v):
+    """A Python value as a TOML literal (what ``parse_override`` reads back)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} as TOML")
+
+
+# ---------------------------------------------------------------- loading
+def resolve_scenario_path(spec, campaign_dir):
+    """A path relative to the campaign file, else a name (with or without .toml) in scenarios/."""
+    from .build import ROOT
+    p = Path(spec).expanduser()
+    cands = [p] if p.is_absolute() else [Path(campaign_dir) / p]
+    if not p.suffix:
+        cands.append(cands[0].with_name(cands[0].name + ".toml"))
+    cands += [ROOT / "scenarios" / spec, ROOT / "scenarios" / f"{spec}.toml"]
+    for c in cands:
+        if c.is_file():
+            return c.resolve()
+    return None
+
+
+def _field_default(section, key):
+    cls = scenario_mod.SECTIONS.get(section)
+    if cls is None:
+        return None
+    for f in dataclasses.fields(cls):
+        if f.name == key:
+            return f.default
+    return None
+
+
+def _check_value(src, key, value, what):
+    """Type-check one value for a dotted key (no physics)."""
+    parts = key.split(".")
+    where = f"{src}: {what} {key!r}"
+    if parts[0] in scenario_mod.SECTIONS:
+        default = _field_default(parts[0], parts[1])
+        try:
+            scenario_mod._convert(value, default, where)
+        except OrbattError as exc:
+            raise CampaignError(str(exc)) from None
+    elif parts[0] == "fmus":
+        if not isinstance(value, str) or not value:
+            raise CampaignError(f"{where}: expected a model name or a path to an .fmu file, got {value!r}")
+    elif parts[0] == "parameters":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise CampaignError(f"{where}: expected a number or boolean, got {value!r}")
+
+
+def _check_key(src, key, raw, what, example):
+    """Refuse a dotted key the scenario does not have (example: a value of the right type)."""
+    if not isinstance(key, str) or "." not in key:
+        raise CampaignError(f"{src}: {what} {key!r}: expected a dotted scenario key such as guidance.k_n")
+    parts = key.split(".")
+    sections = list(scenario_mod.SECTIONS) + ["fmus", "parameters"]
+    if parts[0] not in sections:
+        raise CampaignError(f"{src}: {what} {key!r}: the scenario has no section [{parts[0]}] "
+                            f"(known: {', '.join(sections)})")
+    if parts[0] in scenario_mod.SECTIONS:
+        known = [f.name for f in dataclasses.fields(scenario_mod.SECTIONS[parts[0]])]
+        if len(parts) != 2 or parts[1] not in known:
+            raise CampaignError(f"{src}: {what} {key!r}: [{parts[0]}] has no key {'.'.join(parts[1:])!r} "
+                                f"(known: {', '.join(sorted(known))})")
+    try:
+        scenario_mod.apply_overrides(raw, [f"{key}={toml_value(example)}"])
+    except OrbattError as exc:
+        raise CampaignError(f"{src}: {what} {key!r}: {exc}") from None
+    except TypeError:
+        raise CampaignError(f"{src}: {what} {key!r}: unsupported value {example!r}") from None
+    if parts[0] == "parameters" and (len(parts) != 3 or parts[1] not in scenario_mod.INSTANCE_ROLES):
+        raise CampaignError(f"{src}: {what} {key!r}: expected parameters.<instance>.<variable> with an "
+                            f"instance among {', '.join(scenario_mod.INSTANCE_ROLES)}")
+    if parts[0] == "fmus" and (len(parts) != 2 or parts[1] not in scenario_mod.INSTANCE_ROLES):
+        raise CampaignError(f"{src}: {what} {key!r}: expected fmus.<instance> with an instance among "
+                            f"{', '.join(scenario_mod.INSTANCE_ROLES)}")
+
+
+def _number(src, key, v, what):
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise CampaignError(f"{src}: {what}: expected a finite number, got {v!r}")
+    return float(v)
+
+
+def _dispersion(src, key, spec, raw):
+    what = f"[dispersions] {key!r}"
+    if not isinstance(spec, dict) or len(spec) != 1:
+        raise CampaignError(f"{src}: {what}: expected one distribution, e.g. {{ normal = [mean, sd] }}, "
+                            f"{{ uniform = [lo, hi] }}, {{ values = [...] }} or {{ cycle = [...] }}; got {spec!r}")
+    (kind, args), = spec.items()
+    if kind not in DISTRIBUTIONS:
+        raise CampaignError(f"{src}: {what}: unknown distribution {kind!r} (known: {', '.join(DISTRIBUTIONS)})")
+    if not isinstance(args, list) or not args:
+        raise CampaignError(f"{src}: {what}: {kind} expects a non-empty list, got {args!r}")
+    n = DISTRIBUTIONS[kind]
+    if n is not None:
+        if len(args) != n:
+            form = "[mean, sd]" if kind == "normal" else "[lo, hi]"
+            raise CampaignError(f"{src}: {what}: {kind} expects {form}, got {args!r}")
+        a, b = (_number(src, key, x, what) for x in args)
+        if kind == "normal" and b < 0.0:
+            raise CampaignError(f"{src}: {what}: normal standard deviation must be >= 0, got {b}")
+        if kind == "uniform" and not a <= b:
+            raise CampaignError(f"{src}: {what}: uniform needs lo <= hi, got [{a}, {b}]")
+        args = (a, b)
+        example = a
+        # the field must take a number
+        _check_key(src, key, raw, "[dispersions]", example)
+        default = _field_default(*key.split(".")[:2])
+        if isinstance(default, bool) or (default is not None and not isinstance(default, (int, float))):
+            raise CampaignError(f"{src}: {what}: {kind} draws numbers but {key} takes "
+                                f"{type(default).__name__} values (use values = [...] or cycle = [...])")
+    else:
+        args = tuple(args)
+        _check_key(src, key, raw, "[dispersions]", args[0])
+    for v in args:
+        _check_value(src, key, v, "[dispersions]")
+    return Dispersion(key=key, kind=kind, args=args)
+
+
+def load_campaign(path):
+    """Read and check a campaign file; raises :class:`CampaignError` naming the file and key."""
+    path = Path(path)
+    if not path.is_file():
+        raise CampaignError(f"campaign file not found: {path}")
+    src = str(path)
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise CampaignError(f"{src}: malformed TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise CampaignError(f"{src}: not UTF-8 text: {exc}") from None
+    unknown = sorted(set(doc) - set(TOP_KEYS))
+    if unknown:
+        raise CampaignError(f"{src}: unknown key(s): {', '.join(unknown)} (known: {', '.join(TOP_KEYS)})")
+
+    spec = doc.get("scenario")
+    if not isinstance(spec, str) or not spec:
+        raise CampaignError(f"{src}: scenario: expected the name of a scenario in scenarios/ or a path "
+                            f"relative to the campaign file")
+    scen_path = resolve_scenario_path(spec, path.parent)
+    if scen_path is None:
+        raise CampaignError(f"{src}: scenario: {spec!r} is neither a file relative to {path.parent} "
+                            f"nor a scenario in scenarios/")
+    try:
+        raw = tomllib.loads(scen_path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise CampaignError(f"{src}: scenario {scen_path}: unreadable: {exc}") from None
+
+    description = doc.get("description", "")
+    if not isinstance(description, str):
+        raise CampaignError(f"{src}: description: expected a string")
+
+    fixed = doc.get("set", [])
+    if not isinstance(fixed, list) or not all(isinstance(s, str) for s in fixed):
+        raise CampaignError(f"{src}: set: expected a list of \"section.key=value\" strings")
+    try:
+        base_raw = scenario_mod.apply_overrides(raw, fixed)
+        # the base scenario must itself be valid (a campaign on a broken scenario is refused up front)
+        scenario_mod.from_table(base_raw, str(scen_path))
+    except OrbattError as exc:
+        raise CampaignError(f"{src}: set: {exc}") from None
+
+    seed = doc.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise CampaignError(f"{src}: seed: expected a non-negative integer, got {seed!r}")
+
+    metrics = doc.get("metrics", list(METRICS))
+    if not isinstance(metrics, list) or not metrics or not all(isinstance(m, str) for m in metrics):
+        raise CampaignError(f"{src}: metrics: expected a non-empty list of metric names")
+    bad = [m for m in metrics if m not in METRICS]
+    if bad:
+        raise CampaignError(f"{src}: metrics: unknown metric(s) {', '.join(bad)} (known: {', '.join(METRICS)})")
+    if len(set(metrics)) != len(metrics):
+        raise CampaignError(f"{src}: metrics: listed twice: "
+                            f"{', '.join(sorted({m for m in metrics if metrics.count(m) > 1}))}")
+
+    thr = doc.get("converged_below_m", CONVERGED_M)
+    thr = _number(src, "converged_below_m", thr, "converged_below_m")
+    if not thr > 0.0:
+        raise CampaignError(f"{src}: converged_below_m: must be > 0, got {thr}")
+
+    algorithm = doc.get("algorithm")
+    if algorithm is not None and algorithm not in scenario_mod.ALGORITHMS:
+        raise CampaignError(f"{src}: algorithm: must be one of {', '.join(scenario_mod.ALGORITHMS)}, got {algorithm!r}")
+    backend = doc.get("backend", "fmi")
+    if backend not in ("fmi", "core"):
+        raise CampaignError(f"{src}: backend: must be fmi or core, got {backend!r}")
+
+    disp_t = doc.get("dispersions", {})
+    grid_t = doc.get("grid", {})
+    if not isinstance(disp_t, dict):
+        raise CampaignError(f"{src}: [dispersions] must be a table of \"section.key\" = {{ distribution = [...] }}")
+    if not isinstance(grid_t, dict):
+        raise CampaignError(f"{src}: [grid] must be a table of \"section.key\" = [values]")
+    both = sorted(set(disp_t) & set(grid_t))
+    if both:
+        raise CampaignError(f"{src}: {', '.join(both)}: both in [grid] and [dispersions]")
+    dispersions = tuple(_dispersion(src, k, v, base_raw) for k, v in disp_t.items())
+    grid = []
+    for k, vals in grid_t.items():
+        if not isinstance(vals, list) or not vals:
+            raise CampaignError(f"{src}: [grid] {k!r}: expected a non-empty list of values, got {vals!r}")
+        _check_key(src, k, base_raw, "[grid]", vals[0])
+        for v in vals:
+            _check_value(src, k, v, "[grid]")
+        grid.append((k, tuple(vals)))
+    fixed_keys = {o.split("=", 1)[0].strip() for o in fixed}
+    twice = sorted(fixed_keys & (set(disp_t) | set(grid_t)))
+    if twice:
+        raise CampaignError(f"{src}: {', '.join(twice)}: both in set and in [dispersions]/[grid]")
+    if not dispersions and not grid:
+        raise CampaignError(f"{src}: nothing varies: give a [dispersions] or a [grid] table")
+
+    if "samples" in doc:
+        samples = doc["samples"]
+        if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+            raise CampaignError(f"{src}: samples: expected a positive integer, got {samples!r}")
+        if not dispersions and samples != 1:
+            raise CampaignError(f"{src}: samples: {samples} repetitions of each grid point without "
+                                f"[dispersions] would be identical runs; drop samples or add dispersions")
+    elif dispersions:
+        raise CampaignError(f"{src}: samples: required with [dispersions] (the number of random draws)")
+    else:
+        samples = 1
+
+    return Campaign(path=str(path.resolve()), scenario_path=str(scen_path), description=description,
+                    samples=samples, seed=seed, set=tuple(fixed), metrics=tuple(metrics),
+                    converged_below_m=thr, algorithm=algorithm, backend=backend,
+                    dispersions=dispersions, grid=tuple(grid), raw_scenario=raw)

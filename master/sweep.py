@@ -1,0 +1,496 @@
+"""``orbatt sweep``: Monte Carlo and parameter campaigns on Dask (dask.distributed).
+
+The client (this process) reads the campaign file (:mod:`master.campaign`),
+generates every sample up front from the seed, resolves and hashes each
+sample's scenario, builds the FMUs once, and submits one task per unfinished
+sample to a dask.distributed cluster: a LocalCluster of worker processes
+(one thread each) or an existing scheduler (``--scheduler ADDRESS``). Each
+task is a :func:`master.run.run_scenario` into ``OUT/runs/<index>/`` without
+figures; its metrics come back to the client, which appends one row to
+``OUT/runs.csv`` as each run finishes.
+
+Nothing lost, nothing repeated: rows are flushed as they arrive; a failing
+sample is a row with its one-line error as status; a rerun into the same OUT
+skips every sample whose (index, scenario hash) already has a row; Ctrl-C
+cancels what is left and closes the cluster, keeping what finished.
+
+At the end ``OUT/summary.csv`` (statistics per metric over the ok runs) and
+the figures in ``OUT/plots/`` are written from runs.csv.
+"""
+import asyncio
+import contextlib
+import csv
+import json
+import logging
+import math
+import os
+import shutil
+import signal
+import sys
+import time
+import uuid
+from pathlib import Path
+
+from .campaign import METRICS, Campaign, load_campaign
+from .errors import CampaignError, OrbattError
+
+#: dask configuration of the LocalCluster (scheduler, nannies and workers). A run is one
+#: CPU-bound Python thread; the cluster's background work competes with it for the CPU
+#: and, inside the worker, for the GIL: the statistical profiler (samples the running
+#: task's stack every 10 ms), the event-loop tick (every 20 ms), the system and memory
+#: monitors. Defaults cost ~8 % of a run's wall time here, these ~3 % (benchmarks/bench_sweep.py).
+#: For a cluster of your own, the same as environment variables: DASK_DISTRIBUTED__ADMIN__TICK__INTERVAL=1s ...
+CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+
+BASE_COLUMNS = ("index", "status", "scenario_hash")
+STATS = ("n", "missing", "mean", "sd", "min", "p5", "p50", "p95", "max")
+
+
+# ---------------------------------------------------------------- worker side
+def _one_line(text):
+    text = " ".join(str(text).split())
+    return text or "error"
+
+
+def run_sample(sc, index, run_dir, converged_below_m=10.0, backend="fmi"):
+    """Run one sample (on a worker): its scenario into run_dir; return its metrics.
+
+    Never raises for a failing run: the result's ``status`` is "ok" or the
+    one-line error.
+    """
+    from .algorithms import target_period
+    from .run import CONVERGED_M, convergence, run_scenario
+    t0, c0 = time.perf_counter(), time.process_time()
+    run_dir = Path(run_dir)
+    if run_dir.exists():                 # left by an interrupted campaign
+        shutil.rmtree(run_dir)
+    metrics, status = {}, "ok"
+    try:
+        m = run_scenario(sc, run_dir, backend=backend, progress=False, plot=False)
+        s = m.get("summary", {})
+        metrics = {k: s[k] for k in METRICS if k in s}
+        if "final_rel_pos_m" in s and converged_below_m != s.get("converged_below_m", CONVERGED_M):
+            t_conv, _ = convergence(run_dir / "results.csv", converged_below_m)
+            metrics["convergence_time_s"] = t_conv
+            metrics["convergence_orbit"] = None if t_conv is None else t_conv / target_period(sc)
+    except OrbattError as exc:
+        status = _one_line(exc)
+    except Exception as exc:  # a bug or an FMU crash: still one row, the campaign goes on
+        status = _one_line(f"{type(exc).__name__}: {exc}")
+    metrics["wall_time_s"] = time.perf_counter() - t0
+    metrics["cpu_time_s"] = time.process_time() - c0     # of the whole worker process meanwhile
+    return {"index": index, "status": status, "metrics": metrics}
+
+
+def fmu_problems(specs):
+    """Why the project FMUs named in specs cannot be used as they are here (no building)."""
+    from . import build as build_mod
+    fmu_dir = Path(os.environ.get("ORBATT_FMU_DIR", build_mod.FMU_DIR))
+    problems = []
+    for spec in sorted(set(specs)):
+        if spec.endswith(".fmu"):
+            continue
+        fmu, stamp = fmu_dir / f"{spec}.fmu", fmu_dir / f"{spec}.fmu.sha256"
+        if not fmu.is_file():
+            problems.append(f"{fmu} missing")
+        elif (build_mod.SOURCES / f"{spec}.py").is_file() and (
+                not stamp.is_file() or stamp.read_text().strip() != build_mod.source_hash(spec)):
+            problems.append(f"{fmu} out of date with its sources")
+    return problems
+
+
+def worker_check(specs):
+    """Run on every worker before submitting: can it import the project and use the FMUs?
+    (Also imports what a run needs, so the first sample's wall time is not an import time.)"""
+    import socket
+
+    import fmpy  # noqa: F401
+    from . import run, system  # noqa: F401
+    return {"host": socket.gethostname(), "pid": os.getpid(), "python": sys.executable,
+            "problems": fmu_problems(specs)}
+
+
+# ---------------------------------------------------------------- runs.csv
+def _cell(v):
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, (list, tuple)):
+        return json.dumps(list(v))
+    return str(v)
+
+
+class RunsFile:
+    """OUT/runs.csv: read what is there, append a flushed row per finished run."""
+
+    def __init__(self, path, columns):
+        self.path = Path(path)
+        self.columns = list(columns)
+        self.rows = []
+        self._f = None
+        if self.path.is_file() and self.path.stat().st_size > 0:
+            self._repair()
+            with open(self.path, newline="") as f:
+                reader = csv.reader(f)
+                header = next(reader, None)
+                if header is not None and header != self.columns:
+                    raise CampaignError(
+                        f"{self.path} was written by a different campaign (columns {', '.join(header)}; "
+                        f"this one has {', '.join(self.columns)}): use another --out or remove it")
+                for r in reader:
+                    if len(r) != len(self.columns):
+                        continue
+                    row = dict(zip(self.columns, r))
+                    try:
+                        row["index"] = int(row["index"])
+                    except ValueError:
+                        continue
+                    self.rows.append(row)
+
+    def _repair(self):
+        """Drop a partial last line (a hard kill in the middle of a write)."""
+        with open(self.path, "rb+") as f:
+            data = f.read()
+            if data and not data.endswith(b"\n"):
+                f.truncate(data.rfind(b"\n") + 1)
+
+    def open(self):
+        new = not self.path.is_file() or self.path.stat().st_size == 0
+        self._f = open(self.path, "a", newline="")
+        with contextlib.suppress(ImportError, OSError):
+            import fcntl
+            try:
+                fcntl.flock(self._f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                self._f.close()
+                raise CampaignError(f"{self.path}: another orbatt sweep is writing to this folder") from None
+        self._w = csv.writer(self._f)
+        if new:
+            self._w.writerow(self.columns)
+            self._f.flush()
+        return self
+
+    def append(self, row):
+        cells = [_cell(row.get(c)) for c in self.columns]
+        self._w.writerow(cells)
+        self._f.flush()
+        os.fsync(self._f.fileno())
+        self.rows.append(dict(zip(self.columns, cells), index=row["index"]))
+
+    def close(self):
+        if self._f is not None and not self._f.closed:
+            self._f.close()
+
+
+def current_rows(rows, hashes):
+    """Per sample index, the last row whose scenario hash is this campaign's (index → row)."""
+    out = {}
+    for r in rows:
+        if hashes.get(r["index"]) == r["scenario_hash"]:
+            out[r["index"]] = r
+    return out
+
+
+# ---------------------------------------------------------------- summary and plots
+def _float(x):
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
+def summarize(rows, metrics):
+    """Statistics of each metric over the ok rows: {metric: {n, missing, mean, sd, min, p5, ...}}.
+
+    ``missing`` counts ok runs without a value (e.g. convergence_orbit of a run
+    that never converged).
+    """
+    import numpy as np
+    ok = [r for r in rows if r["status"] == "ok"]
+    out = {}
+    for m in metrics:
+        vals = [v for v in (_float(r.get(m)) for r in ok) if v is not None]
+        st = {"n": len(vals), "missing": len(ok) - len(vals)}
+        if vals:
+            a = np.asarray(vals)
+            st.update(mean=float(a.mean()), sd=float(a.std(ddof=1)) if len(a) > 1 else None,
+                      min=float(a.min()), max=float(a.max()),
+                      **{f"p{q}": float(np.percentile(a, q)) for q in (5, 50, 95)})
+        out[m] = st
+    return out
+
+
+def write_summary(path, stats):
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(("metric",) + STATS)
+        for m, st in stats.items():
+            w.writerow([m] + [_cell(st.get(k)) for k in STATS])
+    return Path(path)
+
+
+def _param_axis(values):
+    """Numeric x values for a parameter column, with tick labels for categorical ones."""
+    nums = [_float(v) for v in values]
+    if all(v is not None for v in nums):
+        return nums, None
+    cats = sorted(set(values), key=str)
+    return [cats.index(v) for v in values], cats
+
+
+def plot_campaign(out_dir, rows, params, metrics):
+    """Histogram per metric and, per metric, a scatter against each varied parameter; PNG paths."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    plots = Path(out_dir) / "plots"
+    plots.mkdir(parents=True, exist_ok=True)
+    ok = sorted((r for r in rows if r["status"] == "ok"), key=lambda r: r["index"])
+    paths = []
+    for m in metrics:
+        pairs = [(r, _float(r.get(m))) for r in ok]
+        pairs = [(r, v) for r, v in pairs if v is not None]
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+        if pairs:
+            ax.hist([v for _, v in pairs], bins=max(5, min(30, int(math.sqrt(len(pairs))) + 1)),
+                    color="tab:blue", edgecolor="white")
+        missing = len(ok) - len(pairs)
+        why = "never converged" if m.startswith("convergence_") else "without a value"
+        ax.set_title(f"{m} ({len(pairs)} runs" + (f", {missing} {why}" if missing else "") + ")",
+                     fontsize=9)
+        ax.set_xlabel(m)
+        ax.set_ylabel("runs")
+        fig.tight_layout()
+        p = plots / f"hist_{m}.png"
+        fig.savefig(p, dpi=90)
+        plt.close(fig)
+        paths.append(p)
+        if not params:
+            continue
+        fig, axes = plt.subplots(1, len(params), figsize=(4 * len(params), 3.3), squeeze=False)
+        for ax, key in zip(axes[0], params):
+            xs, cats = _param_axis([r.get(key, "") for r, _ in pairs])
+            ax.scatter(xs, [v for _, v in pairs], s=14, color="tab:blue")
+            if cats is not None:
+                ax.set_xticks(range(len(cats)))
+                ax.set_xticklabels(cats, fontsize=7, rotation=20)
+            ax.set_xlabel(key, fontsize=8)
+            ax.set_ylabel(m, fontsize=8)
+        fig.tight_layout()
+        p = plots / f"scatter_{m}.png"
+        fig.savefig(p, dpi=90)
+        plt.close(fig)
+        paths.append(p)
+    return paths
+
+
+# ---------------------------------------------------------------- the client
+@contextlib.contextmanager
+def _sigint_ignored():
+    """Processes started inside inherit an ignored SIGINT: Ctrl-C reaches only the client,
+    which then closes the cluster in order (no tracebacks from every worker)."""
+    try:
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:        # not the main thread: leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def _prebuild(campaign, scenarios):
+    """Build (or check up to date) every project FMU the samples use, once, in the client.
+    Returns the model specs used. Failures are left to the runs (they become failed rows)."""
+    from .scenario import DEFAULT_FMUS
+    from .system import resolve_fmu
+    specs, done = set(), set()
+    if campaign.backend != "fmi":
+        return specs
+    for sc in scenarios:
+        base = Path(sc.source).parent if sc.source else None
+        for inst in sc.instances:
+            spec = sc.fmus.get(inst, DEFAULT_FMUS[inst])
+            if (spec, base) in done:
+                continue
+            done.add((spec, base))
+            if not spec.endswith(".fmu"):
+                specs.add(spec)
+            with contextlib.suppress(OrbattError):
+                resolve_fmu(spec, base, build=True)
+    return specs
+
+
+def _open_cluster(workers, scheduler):
+    from dask.distributed import Client, LocalCluster
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="20s"), None
+        except (OSError, TimeoutError) as exc:
+            raise CampaignError(f"--scheduler {scheduler}: cannot connect: {_one_line(exc)}") from None
+    import dask
+    n = workers or os.cpu_count() or 1
+    with _sigint_ignored(), dask.config.set(CLUSTER_CONFIG):
+        # silence_logs: the workers' shutdown chatter (heartbeats to a closing scheduler);
+        # run errors come back as failed rows, not as log lines
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.CRITICAL)
+    try:
+        return Client(cluster), cluster
+    except BaseException:
+        cluster.close()
+        raise
+
+
+def _check_workers(client, specs):
+    try:
+        infos = client.run(worker_check, sorted(specs))
+    except Exception as exc:
+        raise CampaignError(f"the Dask workers cannot run orbatt: {_one_line(f'{type(exc).__name__}: {exc}')} "
+                            f"(install the project in the workers' environment: pip install -e .)") from None
+    if not infos:
+        raise CampaignError("the Dask cluster has no workers")
+    bad = {w: i["problems"] for w, i in infos.items() if i["problems"]}
+    if bad:
+        w, probs = next(iter(bad.items()))
+        raise CampaignError(f"worker {w} ({infos[w]['host']}): {'; '.join(probs)} "
+                            f"(run `orbatt build` in the workers' environment)")
+    return infos
+
+
+def run_sweep(campaign, out_dir, workers=None, scheduler=None, client=None, progress=True, plot=True,
+              retry_failed=False, report=None):
+    """Run a campaign (a file path or a loaded :class:`Campaign`) into out_dir.
+
+    ``client``: an existing dask.distributed Client to use (neither created nor
+    closed here); else ``scheduler`` (address) or a LocalCluster of ``workers``
+    processes (default os.cpu_count()). Returns a dict: total, skipped (rows
+    already there), ran (samples attempted now, failed ones included), failed
+    (failed rows of the campaign, old and new), finished, interrupted, summary
+    (see :func:`summarize`), wall_time_s, and the paths written. KeyboardInterrupt is re-raised after the cluster is closed.
+    """
+    t_start = time.perf_counter()
+    camp = campaign if isinstance(campaign, Campaign) else load_campaign(campaign)
+    say = report or (lambda msg: None)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+
+    samples = camp.generate()
+    resolved = {s.index: camp.resolve(s) for s in samples}
+    hashes = {i: h for i, (_, h, _) in resolved.items()}
+    params = camp.parameters
+    columns = list(BASE_COLUMNS) + list(params) + list(camp.metrics)
+    runs = RunsFile(out / "runs.csv", columns).open()     # locked: one sweep per OUT
+
+    (out / "campaign.json").write_text(json.dumps({
+        "campaign": camp.to_dict(), "n_samples": len(samples),
+        "samples": [{"index": s.index, "values": s.values, "overrides": list(s.overrides),
+                     "scenario_hash": hashes[s.index]} for s in samples]},
+        indent=2, default=str) + "\n")
+
+    have = current_rows(runs.rows, hashes)
+    if retry_failed:
+        have = {i: r for i, r in have.items() if r["status"] == "ok"}
+    todo = [s for s in samples if s.index not in have]
+    result = {"total": len(samples), "skipped": len(samples) - len(todo), "ran": 0, "failed": 0,
+              "interrupted": False, "out": str(out)}
+    say(f"campaign {camp.name}: {len(samples)} samples of {Path(camp.scenario_path).stem} -> {out}/")
+    if result["skipped"]:
+        say(f"{result['skipped']} of {len(samples)} samples already finished in {out}/runs.csv: skipped")
+
+    bar = None
+    own_client = client is None and bool(todo)
+    cluster = None
+    futures = []
+    try:
+        if progress:
+            from tqdm import tqdm
+            bar = tqdm(total=len(samples), initial=result["skipped"], unit="run", desc=camp.name,
+                       dynamic_ncols=True)
+        n_failed = [sum(1 for r in have.values() if r["status"] != "ok")]
+
+        def finished(row):
+            runs.append(row)
+            result["ran"] += 1
+            if row["status"] != "ok":
+                n_failed[0] += 1
+            if bar is not None:
+                bar.set_postfix_str(f"failed {n_failed[0]}", refresh=False)
+                bar.update(1)
+
+        def row_of(sample, status, metrics):
+            return {"index": sample.index, "status": status, "scenario_hash": hashes[sample.index],
+                    **{k: sample.values.get(k) for k in params},
+                    **{m: metrics.get(m) for m in camp.metrics}}
+
+        # samples whose scenario is refused are failed rows right away (no worker needed)
+        submit = []
+        for s in todo:
+            sc, _, err = resolved[s.index]
+            if err is not None:
+                finished(row_of(s, _one_line(err), {}))
+            else:
+                submit.append((s, sc))
+        if submit:
+            specs = _prebuild(camp, [sc for _, sc in submit])
+            if own_client:
+                client, cluster = _open_cluster(workers, scheduler)
+            infos = _check_workers(client, specs)
+            say(f"running {len(submit)} samples on {len(infos)} worker(s) "
+                + (f"of scheduler {scheduler}" if cluster is None and scheduler else
+                   "of a local cluster" if cluster is not None else "of the given client"))
+            by_key = {}
+            for s, sc in submit:
+                fut = client.submit(run_sample, sc, s.index, str((out / "runs" / str(s.index)).resolve()),
+                                    camp.converged_below_m, camp.backend, pure=False,
+                                    key=f"orbatt-sample-{s.index}-{uuid.uuid4().hex[:12]}")
+                futures.append(fut)
+                by_key[fut.key] = s
+            from dask.distributed import as_completed
+            for fut in as_completed(futures):
+                s = by_key[fut.key]
+                try:
+                    res = fut.result()
+                    status, metrics = res["status"], res["metrics"]
+                except (Exception, asyncio.CancelledError) as exc:   # worker died (KilledWorker), cancelled, ...
+                    status, metrics = _one_line(f"{type(exc).__name__}: {exc}"), {}
+                finished(row_of(s, status, metrics))
+                fut.release()
+    except KeyboardInterrupt:
+        result["interrupted"] = True
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+        runs.close()
+        if futures and client is not None:
+            with contextlib.suppress(Exception):
+                client.cancel([f for f in futures if not f.done()])
+        if own_client and client is not None:
+            with _sigint_ignored(), contextlib.suppress(Exception):
+                client.close()
+            if cluster is not None:
+                with _sigint_ignored(), contextlib.suppress(Exception):
+                    cluster.close()
+        # also after Ctrl-C or an error: the summary of everything finished so far
+        rows = list(current_rows(runs.rows, hashes).values())
+        result["failed"] = sum(1 for r in rows if r["status"] != "ok")
+        result["finished"] = len(rows)
+        stats = summarize(rows, camp.metrics)
+        result["summary"] = stats
+        result["runs_csv"] = str(runs.path)
+        result["summary_csv"] = str(write_summary(out / "summary.csv", stats))
+        result["wall_time_s"] = time.perf_counter() - t_start
+    if plot:
+        result["figures"] = [str(p) for p in plot_campaign(out, rows, params, camp.metrics)]
+    return result
