@@ -149,3 +149,40 @@ def test_fmu_override_is_recorded_in_the_manifest(tmp_path):
     man = json.loads((out / "manifest.json").read_text())
     assert man["fmu_overrides"] == {"chaser": str(fmu)}
     assert man["fmus"]["chaser"]["model"] == "CowellJ2Orbit" and man["fmus"]["target"]["model"] == "KeplerOrbit"
+
+
+BROKEN_ORBIT = '''
+from orbatt_core.interfaces import PORTS
+from orbatt_fmi import PortSlave
+
+
+class BrokenOrbit(PortSlave):
+    """Fills the orbit role but returns NaN after its first step (and skips the finite check)."""
+    PORTS = PORTS["KeplerOrbit"]
+    MODEL_DESCRIPTION = "test double: an orbit FMU that returns NaN"
+
+    def _check_outputs(self):
+        pass
+
+    def setup(self):
+        self.put("r", self.vec("r0"))
+        self.put("v", self.vec("v0"))
+
+    def advance(self, t, h):
+        self.put("r", (float("nan"), 0.0, 0.0))
+'''
+
+
+def test_an_fmu_returning_nan_is_stopped_naming_fmu_and_variable(tmp_path):
+    from pythonfmu.builder import FmuBuilder
+    src = tmp_path / "src"
+    src.mkdir()
+    (src / "BrokenOrbit.py").write_text(BROKEN_ORBIT)
+    fmu = FmuBuilder.build_FMU(src / "BrokenOrbit.py", dest=tmp_path,
+                               project_files=[ROOT / "fmu_sources" / "orbatt_core", ROOT / "fmu_sources" / "orbatt_fmi"])
+    with pytest.raises(FMUError) as err:
+        run(tmp_path, "paper_guidance_only", "run.orbits=0.1", fmu_overrides={"chaser": str(fmu)})
+    msg = str(err.value)
+    assert "FMU 'chaser' (BrokenOrbit.fmu)" in msg and "non-finite" in msg and "r[1]" in msg
+    man = json.loads(next(tmp_path.glob("paper_guidance_only_*/manifest.json")).read_text())
+    assert man["finished"] is False and "r[1]" in man["error"]
