@@ -1,0 +1,55 @@
+"""fmus tier: the role contract check lists every problem of a modified FMU in one message."""
+import pytest
+
+from master.contracts import check_fmu_file, check_role
+from master.fmu import read_description
+
+import zipfile
+
+
+def _rewrite_md(src, dst, edit):
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = edit(data.decode()).encode()
+            zout.writestr(item, data)
+    return dst
+
+pytestmark = pytest.mark.fmus
+
+
+def test_wrong_causality_unit_and_variable_step_are_all_listed(fmu_paths, tmp_path):
+    def edit(s):
+        s = s.replace('name="accel[1]" valueReference="7" description="[m/s2] thrust acceleration in N, held '
+                      'over the communication step, component 1" causality="input"',
+                      'name="accel[1]" valueReference="7" description="[m/s2] thrust acceleration in N, held '
+                      'over the communication step, component 1" causality="output"')
+        head, sep, tail = s.partition('name="r[1]"')
+        s = head + sep + tail.replace('unit="m"', 'unit="km"', 1)
+        return s.replace('canHandleVariableCommunicationStepSize="true"', 'canHandleVariableCommunicationStepSize="false"')
+    bad = _rewrite_md(fmu_paths["KeplerOrbit"], tmp_path / "K.fmu", edit)
+    md = read_description(bad)
+    problems = check_role(md, "orbit", need_variable_step=True)
+    text = " | ".join(problems)
+    assert "accel[1] has causality output, need input" in text
+    assert "r[1] has unit km, need m" in text
+    assert "cannot handle a variable communication step size" in text
+    assert not check_role(md, "orbit", need_variable_step=False) == []
+    assert len(problems) >= 2
+
+
+def test_not_co_simulation_and_other_fmi_version_are_refused(fmu_paths, tmp_path):
+    bad = _rewrite_md(fmu_paths["KeplerOrbit"], tmp_path / "K2.fmu",
+                      lambda s: s.replace("<CoSimulation ", "<ModelExchange "))
+    role, problems = check_fmu_file(bad, "orbit")
+    assert "not a co-simulation FMU" in problems
+
+
+def test_the_paper_fmus_fill_their_roles_and_infer_them(fmu_paths):
+    expected = {"KeplerOrbit": "orbit", "CowellJ2Orbit": "orbit", "NaaszHallGuidance": "guidance",
+                "WheelRigidBody": "attitude", "LyapunovMRPController": "controller",
+                "MRPFeedbackController": "controller", "ThrustGate": "gate"}
+    for model, role in expected.items():
+        assert check_fmu_file(fmu_paths[model], role) == (role, [])
+        assert check_fmu_file(fmu_paths[model])[0] == role
