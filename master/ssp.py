@@ -40,8 +40,8 @@ from .errors import OrbattError, ScenarioError
 from .fmu import read_description
 from .interop import SSP_NS as NS
 from .interop import read_experiment  # noqa: F401  (re-exported: (start, stop, step) of an archive)
-from .scenario import DEFAULT_FMUS, Scenario, load_scenario
-from .system import resolve_fmu, role_parameters
+from .scenario import Scenario, load_scenario
+from .system import resolve_instance_fmus, role_parameters
 
 #: Name of the one parameter set of every component.
 PARAMETER_SET = "initialValues"
@@ -133,18 +133,11 @@ def export_ssp(scenario, out_path, overrides=(), fmu_overrides=None):
     t_end = end_time(sc)
     n_steps = math.ceil(t_end / h - 1e-9)
     stop = n_steps * h                      # the fixed-step algorithm's span: whole steps
-    overrides_fmu = dict(fmu_overrides or {})
-    for inst in overrides_fmu:
-        if inst not in INSTANCES:
-            raise OrbattError(f"--fmu {inst}=...: no instance '{inst}' in the exported system "
-                              f"(instances: {', '.join(INSTANCES)})")
-    base = Path(sc.source).parent if sc.source else None
-
     # FMUs (one archive entry per file) and their variables
     fmus, mds, entry_of = {}, {}, {}
+    resolved = resolve_instance_fmus(sc, INSTANCES, fmu_overrides, "the exported system")
     for inst in INSTANCES:
-        spec = overrides_fmu.get(inst) or sc.fmus.get(inst) or DEFAULT_FMUS[inst]
-        path = resolve_fmu(spec, base_dir=None if inst in overrides_fmu else base)
+        path = resolved[inst]
         fmus[inst] = path
         mds[inst] = read_description(path)
         if path not in entry_of:

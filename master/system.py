@@ -115,6 +115,26 @@ def resolve_fmu(spec, base_dir=None, build=True):
     return p.resolve()
 
 
+def resolve_instance_fmus(sc, names, fmu_overrides=None, where=None):
+    """{instance: FMU path} for the instances ``names`` of a scenario.
+
+    An ``--fmu`` override (resolved against the working directory) wins over the
+    scenario's ``[fmus]`` (resolved against the scenario's folder), which wins over
+    the default model. An override for an instance not in ``names`` is refused.
+    """
+    overrides = dict(fmu_overrides or {})
+    for k in overrides:
+        if k not in names:
+            raise FMUError(f"--fmu {k}=...: {where or 'the system'} has no instance '{k}' "
+                           f"(instances: {', '.join(names)})")
+    base = Path(sc.source).parent if sc.source else None
+    out = {}
+    for inst in names:
+        spec = overrides.get(inst) or sc.fmus.get(inst) or DEFAULT_FMUS[inst]
+        out[inst] = resolve_fmu(spec, base_dir=None if inst in overrides else base)
+    return out
+
+
 def sha256(path):
     h = hashlib.sha256()
     with open(path, "rb") as f:
@@ -136,18 +156,12 @@ class FMISystem:
         names = sc.instances
         self.has_orbits = "chaser" in names
         self.has_attitude = "attitude" in names
-        overrides = dict(fmu_overrides or {})
-        for k in overrides:
-            if k not in names:
-                raise FMUError(f"--fmu {k}=...: the scenario's mode '{sc.run.mode}' has no instance "
-                               f"'{k}' (instances: {', '.join(names)})")
-        base = Path(sc.source).parent if sc.source else None
         paths, mds = {}, {}
         # 1. resolve and check every FMU before instantiating anything
         problems = []
+        resolved = resolve_instance_fmus(sc, names, fmu_overrides, f"the scenario's mode '{sc.run.mode}'")
         for inst in names:
-            spec = overrides.get(inst) or sc.fmus.get(inst) or DEFAULT_FMUS[inst]
-            path = resolve_fmu(spec, base_dir=None if inst in overrides else base)
+            path = resolved[inst]
             md = read_description(path)
             errs = check_role(md, INSTANCE_ROLES[inst],
                               need_variable_step=(sc.run.algorithm == "paper"))

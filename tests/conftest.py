@@ -418,3 +418,22 @@ def pytest_configure(config):
     # keep slave/FMU tiers free of pythonfmu builder log noise
     import logging
     logging.getLogger("pythonfmu").setLevel(logging.WARNING)
+
+
+def rewrite_model_description(src, dst, edit):
+    """Copy the FMU ``src`` to ``dst`` with ``edit(text)`` applied to its modelDescription.xml."""
+    import zipfile
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = edit(data.decode()).encode()
+            zout.writestr(item, data)
+    return dst
+
+
+@pytest.fixture
+def rewrite_md():
+    """The function :func:`rewrite_model_description` (an FMU copy with an edited modelDescription)."""
+    return rewrite_model_description
+

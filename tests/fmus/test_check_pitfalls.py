@@ -1,8 +1,6 @@
 """fmus tier: `orbatt check` warns about the pythonfmu pitfalls and refuses bad units."""
 import os
 import re
-import shutil
-import zipfile
 
 import pytest
 
@@ -12,14 +10,6 @@ from master.pitfalls import pythonfmu_warnings
 pytestmark = pytest.mark.fmus
 
 
-def _rewrite_md(src, dst, edit):
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                data = edit(data.decode()).encode()
-            zout.writestr(item, data)
-    return dst
 
 
 def test_our_fmus_only_warn_about_the_execution_tool(fmu_paths):
@@ -30,15 +20,15 @@ def test_our_fmus_only_warn_about_the_execution_tool(fmu_paths):
         assert not any("without a unit" in x for x in w)
 
 
-def test_missing_initial_unknowns_is_reported(fmu_paths, tmp_path):
-    bad = _rewrite_md(fmu_paths["KeplerOrbit"], tmp_path / "KeplerOrbit.fmu",
+def test_missing_initial_unknowns_is_reported(fmu_paths, tmp_path, rewrite_md):
+    bad = rewrite_md(fmu_paths["KeplerOrbit"], tmp_path / "KeplerOrbit.fmu",
                       lambda s: s.replace(' initial="exact"', ""))
     w = pythonfmu_warnings(bad, python_check=False)
     assert any("InitialUnknowns" in x for x in w)
 
 
-def test_missing_units_warn_and_fail_the_role(fmu_paths, tmp_path):
-    bad = _rewrite_md(fmu_paths["KeplerOrbit"], tmp_path / "KeplerOrbit.fmu",
+def test_missing_units_warn_and_fail_the_role(fmu_paths, tmp_path, rewrite_md):
+    bad = rewrite_md(fmu_paths["KeplerOrbit"], tmp_path / "KeplerOrbit.fmu",
                       lambda s: re.sub(r' unit="[^"]*"', "", s))
     w = pythonfmu_warnings(bad, python_check=False)
     assert any(x.startswith("16 Real variable(s) without a unit") for x in w), w

@@ -4,22 +4,10 @@ import pytest
 from master.contracts import check_fmu_file, check_role
 from master.fmu import read_description
 
-import zipfile
-
-
-def _rewrite_md(src, dst, edit):
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                data = edit(data.decode()).encode()
-            zout.writestr(item, data)
-    return dst
-
 pytestmark = pytest.mark.fmus
 
 
-def test_wrong_causality_unit_and_variable_step_are_all_listed(fmu_paths, tmp_path):
+def test_wrong_causality_unit_and_variable_step_are_all_listed(fmu_paths, tmp_path, rewrite_md):
     def edit(s):
         s = s.replace('name="accel[1]" valueReference="7" description="[m/s2] thrust acceleration in N, held '
                       'over the communication step, component 1" causality="input"',
@@ -28,7 +16,7 @@ def test_wrong_causality_unit_and_variable_step_are_all_listed(fmu_paths, tmp_pa
         head, sep, tail = s.partition('name="r[1]"')
         s = head + sep + tail.replace('unit="m"', 'unit="km"', 1)
         return s.replace('canHandleVariableCommunicationStepSize="true"', 'canHandleVariableCommunicationStepSize="false"')
-    bad = _rewrite_md(fmu_paths["KeplerOrbit"], tmp_path / "K.fmu", edit)
+    bad = rewrite_md(fmu_paths["KeplerOrbit"], tmp_path / "K.fmu", edit)
     md = read_description(bad)
     problems = check_role(md, "orbit", need_variable_step=True)
     text = " | ".join(problems)
@@ -39,8 +27,8 @@ def test_wrong_causality_unit_and_variable_step_are_all_listed(fmu_paths, tmp_pa
     assert len(problems) >= 2
 
 
-def test_not_co_simulation_and_other_fmi_version_are_refused(fmu_paths, tmp_path):
-    bad = _rewrite_md(fmu_paths["KeplerOrbit"], tmp_path / "K2.fmu",
+def test_not_co_simulation_and_other_fmi_version_are_refused(fmu_paths, tmp_path, rewrite_md):
+    bad = rewrite_md(fmu_paths["KeplerOrbit"], tmp_path / "K2.fmu",
                       lambda s: s.replace("<CoSimulation ", "<ModelExchange "))
     role, problems = check_fmu_file(bad, "orbit")
     assert "not a co-simulation FMU" in problems
