@@ -224,6 +224,10 @@ def main(argv=None):
     except OrbattError as exc:
         print(f"orbatt: error: {exc}", file=sys.stderr)
         return 1
+    except OSError as exc:       # a file or folder the user named cannot be read or written
+        name = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        print(f"orbatt: error: {name}{exc.strerror or exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("orbatt: interrupted; results written so far are kept", file=sys.stderr)
         return 130

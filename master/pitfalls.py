@@ -13,6 +13,7 @@ from .fmu import read_description
 
 _SMOKE = r"""
 import sys
+import master.fmu   # registers the pythonfmu 0.7 exit-time workaround (release_pythonfmu_states)
 from fmpy import read_model_description, extract
 from fmpy.fmi2 import FMU2Slave
 path = sys.argv[1]
@@ -47,7 +48,7 @@ def smoke_instantiate(fmu_path, python=None, timeout=120, env=None):
                        text=True, timeout=timeout, env=env)
     ok = r.returncode == 0 and "instantiated" in r.stdout
     tail = (r.stderr.strip().splitlines() or [""])[-1]
-    return ok, tail + " " + r.stdout.strip()
+    return ok, f"exit code {r.returncode}: {tail}" if tail else f"exit code {r.returncode}"
 
 
 def pythonfmu_warnings(fmu_path, python_check=True, env=None):

@@ -126,7 +126,8 @@ def plot_run(out_dir):
         ax.grid(True, alpha=0.3)
         save(fig, "mrp.png", "Modified Rodrigues Parameters")
 
-        if "attitude_error_deg" in res:
+        if "attitude_error_deg" in res and not has_orbit:
+            # (in orbit runs every slew restarts the error: the pointing error figure tells that story)
             fig, ax = plt.subplots(figsize=(9, 4))
             ae = res["attitude_error_deg"].astype(float)
             ax.semilogy(x, np.maximum(ae, 1e-12), lw=0.8, color="k")

@@ -1,5 +1,6 @@
 """Run a scenario: system + algorithm + recorder + manifest, with progress and clean-up."""
 import math
+import os
 import signal
 import threading
 import time
@@ -130,22 +131,32 @@ def run_scenario(scenario, out_dir, algorithm=None, overrides=(), fmu_overrides=
             raise ScenarioError(f"--algorithm {algorithm!r}: known algorithms are {', '.join(ALGORITHMS)}")
         sc = sc.replace(run=sc.run.__class__(**{**sc.run.__dict__, "algorithm": algorithm}))
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    clear_run_outputs(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OrbattError(f"--out {out}: cannot create the output folder ({exc.strerror or exc})") from None
+    if not os.access(out, os.W_OK):
+        raise OrbattError(f"--out {out}: the output folder is not writable")
+    # Open (check, instantiate, initialise) the FMUs before touching the folder: a run that
+    # cannot start leaves an earlier run's results as they were.
+    system = open_system(sc, fmu_overrides, backend=backend)
+    try:
+        clear_run_outputs(out)
+    except BaseException:
+        system.close()
+        raise
     manifest = {"scenario_file": sc.source, "scenario": sc.to_dict(), "algorithm": sc.run.algorithm,
                 "backend": backend, "fmu_overrides": dict(fmu_overrides or {}),
                 "versions": package_versions(), "start": now(), "end": None,
                 "finished": False, "interrupted": False, "error": None,
                 "warnings": list(sc.warnings)}
-    write_manifest(out, manifest)
     wall0 = time.perf_counter()
-    system = None
     rec = None
     bar = None
     stopper = _StopOnInterrupt()
     try:
         stopper.__enter__()
-        system = open_system(sc, fmu_overrides, backend=backend)
+        write_manifest(out, manifest)
         manifest["fmus"] = system.fmu_info
         manifest["parameters_not_in_fmu"] = system.skipped_parameters
         write_manifest(out, manifest)

@@ -103,23 +103,42 @@ def test_suspicious_values_warn_but_run(tmp_path):
     assert len(man["warnings"]) == 2
 
 
-def test_a_failed_run_does_not_leave_an_earlier_run_behind(tmp_path):
+def test_a_run_that_cannot_start_keeps_the_earlier_run(tmp_path):
     ok = orbatt("run", "paper_guidance_only", "--set", "run.orbits=0.2", "--out", tmp_path)
     assert ok.returncode == 0 and (tmp_path / "relative_position.png").is_file()
-    one_line_error(orbatt("run", "paper_guidance_only", "--set", "parameters.chaser.thrust_gain=2",
-                          "--out", tmp_path), "thrust_gain")
+    before = {p.name: p.stat().st_mtime_ns for p in tmp_path.iterdir()}
+    for bad in (["--set", "parameters.chaser.thrust_gain=2"], ["--fmu", "chaser=/nonexistent/x.fmu"],
+                ["--fmu", f"chaser={ROOT / 'fmus' / 'WheelRigidBody.fmu'}"]):
+        one_line_error(orbatt("run", "paper_guidance_only", *bad, "--out", tmp_path))
+    assert {p.name: p.stat().st_mtime_ns for p in tmp_path.iterdir()} == before
+    assert json.loads((tmp_path / "manifest.json").read_text())["finished"] is True
+
+
+def test_a_run_that_fails_midway_replaces_the_earlier_run_consistently(tmp_path):
+    ok = orbatt("run", "paper_guidance_only", "--set", "run.orbits=0.2", "--out", tmp_path)
+    assert ok.returncode == 0
+    one_line_error(orbatt("run", "paper_guidance_only", "--set", "target.e=0", "--out", tmp_path),
+                   "eccentricity")
     man = json.loads((tmp_path / "manifest.json").read_text())
-    assert man["finished"] is False
-    assert not (tmp_path / "results.csv").exists() and not list(tmp_path.glob("*.png"))
+    assert man["finished"] is False and "eccentricity" in man["error"]
+    assert not list(tmp_path.glob("*.png"))             # no figures of the earlier run left behind
+
+
+@pytest.mark.parametrize("where", ["file", "proc"])
+def test_an_unusable_out_folder_is_one_line(tmp_path, where):
+    if where == "file":
+        out = tmp_path / "a_file"
+        out.write_text("x")
+    else:
+        out = Path("/proc/orbatt_cannot_write_here")
+    one_line_error(orbatt("run", "paper_guidance_only", "--set", "run.orbits=0.1", "--out", out), "--out")
 
 
 def test_fmu_in_the_wrong_role_is_refused_before_instantiation(tmp_path):
     fmu = ROOT / "fmus" / "LyapunovMRPController.fmu"
     line = one_line_error(orbatt("run", "paper_coupled", "--fmu", f"chaser={fmu}", "--out", tmp_path),
                           "chaser", "role 'orbit'", "accel[1]", "r[1]", "v[3]")
-    man = json.loads((tmp_path / "manifest.json").read_text())
-    assert man["finished"] is False and "role 'orbit'" in man["error"]
-    assert "fmus" not in man       # nothing was instantiated
+    assert not (tmp_path / "manifest.json").exists()    # refused before anything ran or was written
     assert line
 
 
@@ -165,10 +184,10 @@ def test_run_and_plot_write_the_figures(tmp_path):
     assert res.returncode == 0, res.stderr
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
     for name in ("relative_position.png", "semi_major_axis.png", "thrust_magnitude.png",
-                 "thrust_direction.png", "mrp.png", "attitude_error.png", "body_rates.png",
+                 "thrust_direction.png", "mrp.png", "body_rates.png",
                  "wheel_torques.png", "wheel_momentum.png", "pointing_error.png"):
         assert name in pngs
     for p in tmp_path.glob("*.png"):
         p.unlink()
     res = orbatt("plot", tmp_path)
-    assert res.returncode == 0 and len(list(tmp_path.glob("*.png"))) == 10
+    assert res.returncode == 0 and len(list(tmp_path.glob("*.png"))) == 9
