@@ -277,14 +277,22 @@ def plot_campaign(out_dir, rows, params, metrics):
         if not params:
             continue
         fig, axes = plt.subplots(1, len(params), figsize=(4 * len(params), 3.3), squeeze=False)
+        nones = [r for r in ok if _float(r.get(m)) is None]
+        top = max((v for _, v in pairs), default=1.0)
         for ax, key in zip(axes[0], params):
-            xs, cats = _param_axis([r.get(key, "") for r, _ in pairs])
-            ax.scatter(xs, [v for _, v in pairs], s=14, color="tab:blue")
+            xs, cats = _param_axis([r.get(key, "") for r, _ in pairs + [(r, None) for r in nones]])
+            ax.scatter(xs[:len(pairs)], [v for _, v in pairs], s=14, color="tab:blue", label="runs")
+            if nones:
+                # runs without a value (e.g. never converged) are drawn above the others, not dropped
+                ax.scatter(xs[len(pairs):], [top * 1.05 + 1e-12] * len(nones), s=22, marker="^",
+                           color="tab:red", label=f"{why} ({len(nones)})")
+                ax.legend(fontsize=7, loc="best")
             if cats is not None:
                 ax.set_xticks(range(len(cats)))
                 ax.set_xticklabels(cats, fontsize=7, rotation=20)
             ax.set_xlabel(key, fontsize=8)
             ax.set_ylabel(m, fontsize=8)
+        fig.suptitle(f"{m} against each dispersed parameter ({len(ok)} ok runs)", fontsize=9)
         fig.tight_layout()
         p = plots / f"scatter_{m}.png"
         fig.savefig(p, dpi=90)
