@@ -78,6 +78,7 @@ class Recorder:
         self._ew = csv.writer(self._ef)
         self._ew.writerow(EVENT_COLUMNS)
         self.rows = 0
+        self.last_time = 0.0
         self.events = {e: 0 for e in EVENTS}
         self.max_fire_error_deg = 0.0
         self._since_flush = 0
@@ -113,6 +114,7 @@ class Recorder:
             vals.append("" if pointing_error is None else f"{math.degrees(pointing_error):.6g}")
         self._w.writerow(vals)
         self.rows += 1
+        self.last_time = float(t)
         self._since_flush += 1
         if self._since_flush >= self.flush_every:
             self.flush()

@@ -201,6 +201,10 @@ def run_scenario(scenario, out_dir, algorithm=None, overrides=(), fmu_overrides=
             if rec is not None:
                 manifest["rows"] = rec.rows
                 manifest["events"] = rec.events
+                if not manifest["finished"]:
+                    manifest["partial_summary"] = {"simulated_time_s": rec.last_time,
+                                                   "firings": rec.events["fire_start"],
+                                                   "failed_checks": rec.events["check_fail"]}
             if manifest["finished"]:
                 sim_t = outcome.t
                 manifest["summary"] = summary = {

@@ -204,7 +204,7 @@ def _convert(value, default, where):
     raise ScenarioError(f"{where}: unsupported value {value!r}")
 
 
-def _section(cls, table, src, section):
+def _section(cls, table, src, section, overridden=frozenset()):
     if not isinstance(table, dict):
         raise ScenarioError(f"{src}: [{section}] must be a table")
     fields = {f.name: f for f in dataclasses.fields(cls)}
@@ -215,7 +215,10 @@ def _section(cls, table, src, section):
     values = {}
     for name, f in fields.items():
         if name in table:
-            values[name] = _convert(table[name], f.default, _where(src, section, name))
+            where = _where(src, section, name)
+            if f"{section}.{name}" in overridden:
+                where += " (from --set)"
+            values[name] = _convert(table[name], f.default, where)
     return cls(**values)
 
 
@@ -260,7 +263,7 @@ def apply_overrides(raw, overrides, src="--set"):
     return raw
 
 
-def from_table(raw, src="<scenario>"):
+def from_table(raw, src="<scenario>", overridden=frozenset()):
     """Build and check a :class:`Scenario` from a raw TOML table."""
     if not isinstance(raw, dict):
         raise ScenarioError(f"{src}: not a TOML table")
@@ -269,7 +272,7 @@ def from_table(raw, src="<scenario>"):
     if unknown:
         raise ScenarioError(f"{src}: unknown key(s) or section(s): {', '.join(unknown)} "
                             f"(known: {', '.join(sorted(allowed))})")
-    parts = {name: _section(cls, raw.get(name, {}), src, name) for name, cls in SECTIONS.items()}
+    parts = {name: _section(cls, raw.get(name, {}), src, name, overridden) for name, cls in SECTIONS.items()}
     name = raw.get("name", Path(src).stem if src else "scenario")
     if not isinstance(name, str) or not name:
         raise ScenarioError(f"{src}: name: expected a non-empty string")
@@ -294,7 +297,7 @@ def from_table(raw, src="<scenario>"):
             raise ScenarioError(f"{src}: parameters.{k}.{var}: expected a number or boolean, got {value!r}")
     sc = Scenario(name=name, description=str(description), source=str(src), fmus=dict(fmus),
                   parameters={k: dict(v) for k, v in params.items()}, **parts)
-    check_physics(sc, src)
+    check_physics(sc, src, overridden)
     return sc.replace(warnings=tuple(scenario_warnings(sc, raw, src)))
 
 
@@ -338,13 +341,15 @@ def load_scenario(path, overrides=()):
         raise ScenarioError(f"{path}: the scenario file is empty (start from one in scenarios/, "
                             f"e.g. scenarios/paper_coupled.toml)")
     raw = apply_overrides(raw, overrides)
-    return from_table(raw, str(path))
+    overridden = frozenset(".".join(parse_override(o)[0]) for o in overrides or ())
+    return from_table(raw, str(path), overridden)
 
 
-def check_physics(sc, src):
+def check_physics(sc, src, overridden=frozenset()):
     """Refuse non-physical values, naming the field."""
     def bad(section, key, why):
-        raise ScenarioError(f"{_where(src, section, key)}: {why}")
+        origin = " (from --set)" if f"{section}.{key}" in overridden else ""
+        raise ScenarioError(f"{_where(src, section, key)}{origin}: {why}")
 
     r = sc.run
     if r.mode not in MODES:

@@ -175,6 +175,7 @@ def test_ctrl_c_keeps_results_and_marks_the_manifest(tmp_path):
     assert "interrupted" in err and "Traceback" not in err
     man = json.loads((tmp_path / "manifest.json").read_text())
     assert man["interrupted"] is True and man["finished"] is False and man["end"]
+    assert man["partial_summary"]["simulated_time_s"] > 0
     lines = res.read_text().splitlines()
     assert len(lines) > 100 and lines[0].startswith("time,")
 
