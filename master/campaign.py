@@ -298,15 +298,8 @@ def _dispersion(src, key, spec, raw):
 def load_campaign(path):
     """Read and check a campaign file; raises :class:`CampaignError` naming the file and key."""
     path = Path(path)
-    if not path.is_file():
-        raise CampaignError(f"campaign file not found: {path}")
     src = str(path)
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise CampaignError(f"{src}: malformed TOML: {exc}") from None
-    except UnicodeDecodeError as exc:
-        raise CampaignError(f"{src}: not UTF-8 text: {exc}") from None
+    doc = scenario_mod.read_toml(path, CampaignError, "campaign")
     unknown = sorted(set(doc) - set(TOP_KEYS))
     if unknown:
         raise CampaignError(f"{src}: unknown key(s): {', '.join(unknown)} (known: {', '.join(TOP_KEYS)})")

@@ -311,12 +311,12 @@ def scenario_warnings(sc, raw, src):
         out.append(f"{src}: run.duration_s is ignored in {sc.run.mode} mode (the span is run.orbits)")
     if sc.run.mode != "guidance_only":
         import numpy as np
+        from orbatt_core.attitude import make_wheel_body
         try:
-            I = np.array(sc.attitude.inertia_kg_m2)
-            A = np.array(sc.attitude.wheel_axis)
-            J = I - A @ np.diag(sc.attitude.wheel_inertia_kg_m2) @ A.T
-            j_min = float(np.linalg.eigvalsh(0.5 * (J + J.T)).min())
-        except Exception:
+            a = sc.attitude
+            J = np.array(make_wheel_body(a.inertia_kg_m2, a.wheel_inertia_kg_m2, a.wheel_axis).J)
+            j_min = float(np.linalg.eigvalsh(J).min())
+        except Exception:      # a bad inertia is reported by the attitude FMU itself
             j_min = 0.0
         k2 = sc.controller.k2_N_m_s
         if j_min > 0.0 and k2 > 0.0 and sc.run.attitude_step_s * k2 / j_min > 1.0:
@@ -326,17 +326,23 @@ def scenario_warnings(sc, raw, src):
     return out
 
 
+def read_toml(path, error=ScenarioError, what="scenario"):
+    """The table of a TOML file, or ``error`` with one line naming the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise error(f"{what} file not found: {path}")
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: malformed TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise error(f"{path}: not UTF-8 text: {exc}") from None
+
+
 def load_scenario(path, overrides=()):
     """Read a scenario TOML file, apply ``--set`` overrides and check it."""
     path = Path(path)
-    if not path.is_file():
-        raise ScenarioError(f"scenario file not found: {path}")
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{path}: not UTF-8 text: {exc}") from None
+    raw = read_toml(path)
     if not raw:
         raise ScenarioError(f"{path}: the scenario file is empty (start from one in scenarios/, "
                             f"e.g. scenarios/paper_coupled.toml)")

@@ -177,15 +177,14 @@ class PortSlave(Fmi2Slave):
         here (parameters may still be coming): the last valid outputs are kept and
         exit_initialization_mode reports any error for good.
         """
-        saved = [(i, self.v[i]) for i in self._output_vrs]
+        saved = self.v[:]
         try:
             self.setup()
             if self.FEEDTHROUGH:
                 self.compute()
             self._check_outputs()
         except Exception:
-            for i, x in saved:
-                self.v[i] = x
+            self._restore_outputs(saved)
         self._dirty = False
 
     def exit_initialization_mode(self):
@@ -203,15 +202,19 @@ class PortSlave(Fmi2Slave):
 
     def _refresh(self):
         if self.FEEDTHROUGH and self._dirty:
-            saved = [(i, self.v[i]) for i in self._output_vrs]
+            saved = self.v[:]           # one C-level copy per evaluation (hot path)
             try:
                 self.compute()
                 self._check_outputs()
             except Exception:
-                for i, x in saved:      # keep the last valid outputs, never NaN
-                    self.v[i] = x
+                self._restore_outputs(saved)   # keep the last valid outputs, never NaN
                 raise
         self._dirty = False
+
+    def _restore_outputs(self, saved):
+        v = self.v
+        for i in self._output_vrs:
+            v[i] = saved[i]
 
     def _check_outputs(self):
         v = self.v
