@@ -5,7 +5,11 @@ torque → attitude inputs, fmi2DoStep(attitude), attitude state → controller
 inputs, fmi2DoStep(controller): 2 fmi2GetReal, 2 fmi2SetReal, 2 fmi2DoStep.
 The same step is timed five ways, in one process, on the same FMU instances:
 
-* ``master``  – ``FMISystem.attitude.step(t, h)``: what the algorithms call;
+* ``master``  – ``FMISystem.attitude.step(t, h)``: what the algorithms call (its six
+  FMI calls made by one call into the master's C exchange, master/fmi/exchange.py);
+* ``native``  – that one C call alone (no Python around it);
+* ``python``  – the same step on the Python exchange (``ORBATT_EXCHANGE=python``:
+  the six calls one by one from Python, each marked by the monitor's wrapper);
 * ``raw``     – the six C calls alone through :class:`master.fmi.fmu.FastCalls`
   with preallocated arrays (no master Python code around them, no monitor);
 * ``slave``   – the six Python methods pythonfmu's C++ layer calls on the two
@@ -14,10 +18,11 @@ The same step is timed five ways, in one process, on the same FMU instances:
   (Lyapunov control law, RK4, body rate);
 * and the slave physics it contains (the same core calls).
 
-Breakdown per step: master side = master − raw (including the supervisor's call
-monitor of ``orbatt run``, :mod:`master.fmi.monitor`, unless ``--unsupervised``);
-ctypes + pythonfmu crossing = raw − slave; slave adapter = slave − core; FMI cost =
-master − core.
+Breakdown per step: master side = master − native (the Python around the C call:
+unpacking the outputs); C exchange + pythonfmu crossing = native − slave (with the
+supervisor's call monitor of ``orbatt run``, :mod:`master.fmi.monitor`, unless
+``--unsupervised``); slave adapter = slave − core; FMI cost = master − core. For the
+Python exchange: master side = python − raw, ctypes + crossing = raw − slave.
 
 Run:  python benchmarks/bench_attitude_step.py [--n 2000] [--repeat 25]
 """
@@ -64,19 +69,31 @@ def make_runners(fmi, core, h):
     att, ctrl = loop.att, loop.ctrl
     clock = {"t": 0.0}
 
-    def master(n):
-        t, step = clock["t"], loop.step
-        for _ in range(n):
-            step(t, h)
-            t += h
-        clock["t"] = t
+    def stepping(step):
+        """run(n): ``step(t, h)`` n times on the shared clock."""
+        def run(n):
+            t = clock["t"]
+            for _ in range(n):
+                step(t, h)
+                t += h
+            clock["t"] = t
+        return run
 
-    def core_run(n):
-        t, step = clock["t"], cloop.step
-        for _ in range(n):
-            step(t, h)
-            t += h
-        clock["t"] = t
+    from master.engine.fmi_system import FMIAttitudeLoop
+    from master.engine.topology import coupled_connections
+    ploop = FMIAttitudeLoop(att, ctrl, coupled_connections(), native=False)   # same instances
+    ploop.set_reference((0.2, -0.1, 0.3))
+
+    runs = {"master": stepping(loop.step)}
+    if loop._ex.c_call is not None:
+        fn, (ops, start, count), (mon, stop) = loop._ex.c_call
+
+        def native(t, h):
+            if fn(ops, start, count, t, h, mon, stop) >= 0:
+                raise RuntimeError("an FMI call failed")
+        runs["native"] = stepping(native)
+    runs["python"] = stepping(ploop.step)
+    core_run = stepping(cloop.step)
 
     # the raw calls: same value references as the links, one shared array per link
     import ctypes
@@ -120,7 +137,7 @@ def make_runners(fmi, core, h):
             t += h
         clock["t"] = t
 
-    return {"master": master, "raw": raw, "slave": slave, "core": core_run}
+    return {**runs, "raw": raw, "slave": slave, "core": core_run}
 
 
 def main(argv=None):
@@ -155,19 +172,30 @@ def main(argv=None):
     finally:
         fmi.close()
     m, r, s, c = res["master"], res["raw"], res["slave"], res["core"]
+    x, p = res.get("native"), res["python"]
     print(f"attitude step, CPU time, {args.n} steps per run, best of {args.repeat}, "
           f"{'without' if args.unsupervised else 'with'} the supervisor's call monitor "
           f"(Python {platform.python_version()}, {platform.machine()}, {os.cpu_count()} CPUs)")
+    print(f"master's exchange: {fmi.attitude.exchange}")
     print(f"FMI/core per step: {m / c:.2f}x;  FMI cost per step (master − core): {m - c:.1f} µs")
     print(f"{'way':<10}{'µs/step':>9}")
-    for name in ("master", "raw", "slave", "core"):
-        print(f"{name:<10}{res[name]:>9.1f}")
+    for name in ("master", "native", "python", "raw", "slave", "core"):
+        if name in res:
+            print(f"{name:<10}{res[name]:>9.1f}")
     print("breakdown of the FMI cost [µs/step]:")
-    print(f"  master side (master − raw)                   {m - r:7.1f}")
-    print(f"  ctypes + pythonfmu C++ crossing (raw − slave) {r - s:7.1f}   (6 calls)")
-    print(f"  slave adapter (slave − core)                  {s - c:7.1f}")
-    print(f"  total (master − core)                         {m - c:7.1f}")
-
+    if x is not None:
+        print(f"  master side (master − native)                  {m - x:7.1f}")
+        print(f"  C exchange + pythonfmu crossing (native − slave) {x - s:5.1f}   (6 calls, one ctypes call)")
+    else:
+        print(f"  master side (master − raw)                     {m - r:7.1f}")
+        print(f"  ctypes + pythonfmu C++ crossing (raw − slave)  {r - s:7.1f}   (6 calls)")
+    print(f"  slave adapter (slave − core)                   {s - c:7.1f}")
+    print(f"  total (master − core)                          {m - c:7.1f}")
+    print("the same step on the Python exchange (ORBATT_EXCHANGE=python):")
+    print(f"  FMI cost (python − core) {p - c:.1f} µs: master side (python − raw) {p - r:.1f}, "
+          f"ctypes + crossing (raw − slave) {r - s:.1f}, slave adapter {s - c:.1f}")
+    if x is not None:
+        print(f"  the native exchange saves {p - m:.1f} µs per step (the master's step {p / m:.2f}x faster)")
 
 if __name__ == "__main__":
     main()

@@ -28,7 +28,9 @@ from .errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED, EXIT_USAG
 
 def _cmd_build(args: argparse.Namespace) -> int:
     from .fmi.build import MODELS, build_all
+    from .fmi.exchange import library
     build_all(models=args.models or MODELS, force=args.force)
+    print(f"master's FMI exchange: {library()[1]}")
     return 0
 
 

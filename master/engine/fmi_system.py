@@ -17,6 +17,7 @@ from ..config.parameters import role_parameters
 from ..config.scenario import INSTANCE_ROLES
 from ..errors import FMUError
 from ..fmi.contracts import check_role
+from ..fmi.exchange import Exchange
 from ..fmi.fmu import FMUInstance, read_description
 from ..fmi.resolve import resolve_instance_fmus, sha256
 from .protocol import RV, AttitudeLoop, Gate, GateOutput, Orbits
@@ -78,7 +79,7 @@ class FMIAttitudeLoop:
     """Attitude dynamics FMU and controller FMU, Gauss–Seidel per step (implements ``AttitudeLoop``)."""
 
     def __init__(self, attitude: FMUInstance, controller: FMUInstance,
-                 connections: tuple[Connection, ...]) -> None:
+                 connections: tuple[Connection, ...], native: Optional[bool] = None) -> None:
         self.att, self.ctrl = attitude, controller
         links = inputs_from(connections, attitude.name, controller.name)
         outs = [src for src, _ in links]
@@ -87,13 +88,21 @@ class FMIAttitudeLoop:
                 outs.append(name)
         self._i_sigma, self._i_omega, self._i_hw = (outs.index(f"{n}[1]") for n in ("sigma", "omega", "h_wheel"))
         to_att = inputs_from(connections, controller.name, attitude.name)
-        # per step: controller torque → attitude inputs, attitude state → controller inputs, each one
-        # fmi2GetReal + fmi2SetReal on a preallocated array (FMUInstance.link)
-        self._torque_link = controller.link([src for src, _ in to_att], attitude, [dst for _, dst in to_att])
-        self._state_link = attitude.link(outs, controller, [dst for _, dst in links])
+        # per step: controller torque → attitude inputs, fmi2DoStep(attitude), attitude state →
+        # controller inputs, fmi2DoStep(controller), each transfer one fmi2GetReal + fmi2SetReal on a
+        # preallocated array; all six calls in one call into C where the library is (Exchange)
+        ex = Exchange(native)
+        torque = ex.link(controller, [src for src, _ in to_att], attitude, [dst for _, dst in to_att])
+        ex.step(attitude)
+        state = ex.link(attitude, outs, controller, [dst for _, dst in links])
+        ex.step(controller)
+        self._ex = ex.build()
+        self._exchange = ex.run
+        self.exchange: str = ex.note
+        self._torque, self._state = torque.buffer, state.buffer
         self._ctrl_ref = controller.setter(_v3("sigma_ref"))
         self._ctrl_status = controller.getter(["attitude_error", "slew_time"])
-        self._unpack(self._state_link())
+        self._unpack(state())
         self.wheel_torque = ZERO3
 
     def _unpack(self, y: Sequence[float]) -> None:
@@ -112,12 +121,10 @@ class FMIAttitudeLoop:
         return self._ctrl_status()[0]
 
     def step(self, t: float, h: float) -> None:
-        g = self._torque_link()
-        self.att.do_step(t, h)
-        y = self._state_link()
-        self.ctrl.do_step(t, h)
+        self._exchange(t, h)
+        g = self._torque
         self.wheel_torque = (g[0], g[1], g[2])
-        self._unpack(y)
+        self._unpack(self._state[:])
 
 
 class FMIGate:
@@ -163,6 +170,8 @@ class FMISystem:
         self.orbits: Optional[Orbits] = None
         self.attitude: Optional[AttitudeLoop] = None
         self.gate: Optional[Gate] = None
+        #: how the attitude loop's FMI calls are made (master.fmi.exchange), None without one
+        self.exchange: Optional[str] = None
         mds = self._check(sc, fmu_overrides, report)
         try:
             self._instantiate(sc, mds)
@@ -221,7 +230,8 @@ class FMISystem:
         if "chaser" in I:
             self.orbits = FMIOrbits(I["target"], I["chaser"], I["guidance"], connections, sc.target.mu_m3_s2)
         if "attitude" in I:
-            self.attitude = FMIAttitudeLoop(I["attitude"], I["controller"], connections)
+            self.attitude = loop = FMIAttitudeLoop(I["attitude"], I["controller"], connections)
+            self.exchange = loop.exchange
         if "gate" in I:
             self.gate = FMIGate(I["gate"])
 

@@ -208,7 +208,7 @@ def _chaser_manifest(formation: Formation, name: str, sc: Scenario, system: Syst
     return {"scenario_file": formation.source, "formation": formation.name, "spacecraft": name,
             "scenario": sc.to_dict(), "algorithm": sc.run.algorithm, "backend": backend,
             "fmus": system.fmu_info, "parameters_not_in_fmu": system.skipped_parameters,
-            "start": now(), "end": None, "finished": False, "interrupted": False, "error": None}
+            "fmi_exchange": getattr(system, "exchange", None), "start": now(), "end": None, "finished": False, "interrupted": False, "error": None}
 
 
 def _open_folders(stack: contextlib.ExitStack, top: OutputFolder, formation: Formation, plot: bool, lock: bool,

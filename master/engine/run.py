@@ -201,7 +201,8 @@ def _new_manifest(sc: Scenario, backend: str, fmu_overrides: Optional[dict[str, 
             "versions": package_versions(), "start": now(), "end": None,
             "finished": False, "interrupted": False, "error": None,
             "warnings": list(sc.warnings), "fmus": system.fmu_info,
-            "parameters_not_in_fmu": system.skipped_parameters}
+            "parameters_not_in_fmu": system.skipped_parameters,
+            "fmi_exchange": getattr(system, "exchange", None)}
 
 
 def _recorder(sc: Scenario, system: System, folder: OutputFolder) -> Recorder:

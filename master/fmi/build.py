@@ -14,8 +14,6 @@ see the C file).
 import hashlib
 import logging
 import os
-import shutil
-import subprocess
 import sys
 import zipfile
 from pathlib import Path
@@ -23,6 +21,7 @@ from pathlib import Path
 from orbatt_core.interfaces import MODELS as REGISTRY
 
 from ..errors import BuildError
+from .ccompiler import compile_shared
 
 ROOT = Path(__file__).resolve().parents[2]
 SOURCES = ROOT / "fmu_sources"
@@ -67,25 +66,11 @@ def _compile_lifecycle(source):
     key = hashlib.sha256(code).hexdigest()
     if key in _compiled:
         return _compiled[key]
-    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    if not cc:
-        raise BuildError(f"orbatt build compiles {source} (the FMUs' native life-cycle library) "
-                         "and needs a C compiler: none found (no $CC, no cc or gcc on PATH); "
-                         "install one, e.g. apt-get install -y gcc")
     headers = Path(fmpy.__file__).parent / "c-code"         # FMI 2.0 headers shipped with fmpy
     with tempfile.TemporaryDirectory(prefix="orbatt_native_") as tmp:
         out = Path(tmp) / "lifecycle.so"
-        cmd = [cc, "-std=c11", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC", "-fvisibility=hidden",
-               "-shared", f"-I{headers}", "-Wl,-z,nodelete", "-o", str(out),
-               str(source), "-ldl", "-pthread"]
-        try:
-            r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-        except OSError as exc:
-            raise BuildError(f"cannot run the C compiler {cc} on {source}: {exc}") from exc
-        if r.returncode != 0:
-            first = next((ln for ln in r.stderr.splitlines() if "error" in ln),
-                         r.stderr.strip()[:300] or "no message")
-            raise BuildError(f"compiling {source} with {cc} failed (exit {r.returncode}): {first}")
+        compile_shared(Path(source), out, "the FMUs' native life-cycle library, built by orbatt build",
+                       flags=[f"-I{headers}", "-Wl,-z,nodelete"], libs=["-ldl", "-pthread"])
         _compiled[key] = out.read_bytes()
     return _compiled[key]
 

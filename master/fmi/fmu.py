@@ -163,6 +163,7 @@ class FMUInstance:
         self.unzip_dir = Path(unzip_dir) if unzip_dir else extract_fmu(self.path)
         self.messages = []
         self.error_count = 0
+        self._errors = ctypes.c_int64(0)   # error_count where C code reads it (master.fmi.exchange)
         self._mon = monitor.register(instance_name, self.path.name)
         self._slave = None
         self._instantiated = False
@@ -175,6 +176,7 @@ class FMUInstance:
         del self.messages[:-50]
         if status >= 3:
             self.error_count += 1
+            self._errors.value = self.error_count
 
     def instantiate(self, start_time=0.0):
         """Load the binary, instantiate, and enter initialization mode."""
@@ -198,7 +200,7 @@ class FMUInstance:
         self._instantiated = True
         self._c = self._slave.component
         self._cp = ctypes.c_void_p(self._c)      # the component as FastCalls' get/set take it
-        fast = FastCalls(self._slave.dll)
+        fast = self._fast = FastCalls(self._slave.dll)
         self._set_real = monitor.wrap(fast.set_real, self._mon, "fmi2SetReal")
         self._get_real = monitor.wrap(fast.get_real, self._mon, "fmi2GetReal")
         self._do_step = monitor.wrap(fast.do_step, self._mon, "fmi2DoStep")
@@ -316,7 +318,8 @@ class FMUInstance:
         return self._reader(names)[0]
 
     def _reader(self, names):
-        """(get_values, buffer): the function of :meth:`getter` and the array it reads into."""
+        """(get_values, buffer, value references): the function of :meth:`getter`, the array it
+        reads into and the value references it reads."""
         n, vr, buf = self._arrays(names)
         fn, c, err = self._get_real, self._cp, self._error
         names = list(names)
@@ -336,7 +339,7 @@ class FMUInstance:
                 if bad:
                     raise bad
             return values
-        return get_values, buf
+        return get_values, buf, vr
 
     def link(self, names, other, other_names):
         """A connection: ``f()`` copies outputs ``names`` of this FMU to inputs ``other_names`` of ``other``.
@@ -349,7 +352,7 @@ class FMUInstance:
         """
         if len(names) < len(other_names):
             raise ValueError(f"link {self.name} -> {other.name}: {len(names)} outputs for {len(other_names)} inputs")
-        get_values, buf = self._reader(names)
+        get_values, buf, src_vr = self._reader(names)
         n, dst_vr, _ = other._arrays(other_names)
         fn, c, err = other._set_real, other._cp, other._error
 
@@ -359,6 +362,7 @@ class FMUInstance:
             if status > 1:
                 raise err("fmi2SetReal", status)
             return values
+        transfer.buffer, transfer.vr = buf, src_vr       # for master.fmi.exchange.Exchange
         return transfer
 
     def do_step(self, t, h):

@@ -113,6 +113,11 @@ def calling(index, function):
         st.seq += 1
 
 
+def code(function):
+    """The code of FMI function ``function`` in :data:`FUNCTIONS` (what the record's ``func`` holds)."""
+    return _CODE[function]
+
+
 def _fast_views():
     """Views of the record's first 32 bytes for the per-call writes: ``q[0]`` seq, ``q[1]``
     func | inst << 32 (the two int32 fields as one little-endian int64), ``d[0]`` t, ``d[1]`` t_step.

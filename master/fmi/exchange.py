@@ -1,0 +1,242 @@
+"""A fixed sequence of FMI calls made at every communication step: one C call, or from Python.
+
+The attitude loop of the paper's algorithm makes 180,000 steps in 16 orbits, each
+the same six calls on two FMUs (:class:`master.engine.fmi_system.FMIAttitudeLoop`).
+An :class:`Exchange` is built once from :meth:`~Exchange.link` (fmi2GetReal of
+outputs into a preallocated array, fmi2SetReal of the same array into inputs) and
+:meth:`~Exchange.step` (fmi2DoStep); :meth:`Exchange.run` then makes all the calls
+of one step:
+
+* **native** — by one call into ``native/exchange.c`` (compiled on first use with the
+  system C compiler, cached in the user's cache folder, see :func:`library`), which
+  makes the same FMI calls, in the same order, on the same arrays, with the same
+  checks, and marks them in the supervisor's call record exactly as
+  :func:`master.fmi.monitor.wrap` does;
+* **python** — by :meth:`master.fmi.fmu.FMUInstance.link` and
+  :meth:`~master.fmi.fmu.FMUInstance.do_step`, when there is no C compiler, when the
+  library cannot be built or loaded, or when ``ORBATT_EXCHANGE=python``.
+
+Both raise the same errors for the same faults (a failed status, an error the FMU
+logged while computing outputs, a non-finite output) and give bit-identical values:
+the calls and the arrays are the same. ``ORBATT_EXCHANGE=native`` makes a missing
+library an error instead of a fallback (the tests use it).
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import stat
+import sys
+import tempfile
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Optional, Sequence
+
+from ..errors import BuildError, OrbattError
+from . import monitor
+
+if TYPE_CHECKING:
+    from .fmu import FMUInstance
+
+SOURCE = Path(__file__).parent / "native" / "exchange.c"
+ENV = "ORBATT_EXCHANGE"
+_GET, _SET, _STEP = 0, 1, 2                                 # exchange.c OP_*
+_STOP_STATUS, _STOP_LOGGED_ERROR, _STOP_NONFINITE = 1, 2, 3  # exchange.c STOP_*
+
+
+class _Op(ctypes.Structure):
+    """``orbatt_op`` of exchange.c."""
+    _fields_ = [("kind", ctypes.c_int32), ("reserved", ctypes.c_int32), ("function", ctypes.c_void_p),
+                ("component", ctypes.c_void_p), ("vr", ctypes.c_void_p), ("n", ctypes.c_size_t),
+                ("values", ctypes.c_void_p), ("errors", ctypes.c_void_p), ("what", ctypes.c_int64)]
+
+
+def cache_dir() -> Path:
+    """Where the compiled library is kept: ``$ORBATT_CACHE_DIR``, else ``$XDG_CACHE_HOME/orbatt``,
+    else ``~/.cache/orbatt``."""
+    if os.environ.get("ORBATT_CACHE_DIR"):
+        return Path(os.environ["ORBATT_CACHE_DIR"])
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "orbatt"
+
+
+def _private_dir(path: Path) -> None:
+    """Create ``path`` (mode 0700) or check that it is this user's and writable by no one else:
+    a shared library loaded from a folder others can write to would run their code."""
+    path.mkdir(mode=0o700, parents=True, exist_ok=True)
+    st = path.stat()
+    if hasattr(os, "getuid") and st.st_uid != os.getuid():
+        raise BuildError(f"{path} belongs to another user: orbatt loads no library from it")
+    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        raise BuildError(f"{path} is writable by group or others: orbatt loads no library from it "
+                         f"(chmod go-w {path})")
+
+
+def library_path() -> Path:
+    """The compiled library for this source, compiler and platform (built here when missing).
+
+    Raises BuildError (one line) when it cannot be built.
+    """
+    from .ccompiler import COMMON_FLAGS, compile_shared, find_compiler
+    code = SOURCE.read_bytes()
+    key = hashlib.sha256(b"\0".join([code, " ".join(COMMON_FLAGS).encode(), str(find_compiler()).encode(),
+                                     sys.platform.encode(), os.uname().machine.encode()
+                                     if hasattr(os, "uname") else b""])).hexdigest()[:16]
+    folder = cache_dir()
+    _private_dir(folder)
+    out = folder / f"exchange-{key}.so"
+    if out.is_file():
+        return out
+    with tempfile.TemporaryDirectory(prefix=".build-", dir=folder) as tmp:
+        built = Path(tmp) / out.name
+        compile_shared(SOURCE, built, "the master's exchange library")
+        os.replace(built, out)          # atomic: a concurrent build of the same file is harmless
+    return out
+
+
+_loaded: Optional[tuple[Any, str]] = None
+
+
+def library() -> tuple[Any, str]:
+    """(the function ``orbatt_exchange_run`` or None, a one-line note saying which path runs), per process.
+
+    Raises OrbattError when ``ORBATT_EXCHANGE=native`` and the library cannot be had.
+    """
+    global _loaded
+    if _loaded is None:
+        want = os.environ.get(ENV, "").strip().lower()
+        if want not in ("", "native", "python"):
+            raise OrbattError(f"{ENV}={want!r}: expected 'native' or 'python'")
+        if want == "python":
+            _loaded = (None, f"python ({ENV}=python)")
+        else:
+            try:
+                path = library_path()
+                fn = ctypes.CDLL(str(path))["orbatt_exchange_run"]
+            except (BuildError, OSError, AttributeError) as exc:
+                if want == "native":
+                    raise OrbattError(f"{ENV}=native: the exchange library cannot be used: {exc}") from None
+                _loaded = (None, f"python (the native exchange is unavailable: {exc})")
+            else:
+                fn.restype = ctypes.c_int
+                fn.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_double,
+                               ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p]
+                _loaded = (fn, f"native ({path.name}, from master/fmi/native/exchange.c)")
+    return _loaded
+
+
+class Exchange:
+    """The FMI calls of one communication step, in order, over preallocated arrays.
+
+    Build with :meth:`link` and :meth:`step`, then call :meth:`run` at every step.
+    ``native=None`` takes the native path when :func:`library` has it.
+    """
+
+    def __init__(self, native: Optional[bool] = None) -> None:
+        fn, self.note = library()
+        self.native = fn is not None if native is None else (native and fn is not None)
+        if not self.native and native is False:
+            self.note = "python (asked for)"
+        self._fn = fn
+        self._plan: list[tuple[int, FMUInstance, Sequence[str], Any]] = []
+        self._python: list[tuple[Callable[..., Any], bool]] = []
+        self._steppers: list[FMUInstance] = []
+        self.run: Callable[[float, float], None] = self._not_built
+        self.c_call: Optional[tuple[Any, tuple[Any, ...], tuple[Any, ...]]] = None
+
+    def _not_built(self, t: float, h: float) -> None:
+        raise RuntimeError("Exchange.run before Exchange.build")
+
+    def link(self, src: FMUInstance, names: Sequence[str], dst: FMUInstance, dst_names: Sequence[str]) -> Any:
+        """fmi2GetReal of ``names`` of ``src`` into an array, then fmi2SetReal of its first
+        ``len(dst_names)`` values into ``dst_names`` of ``dst``. Returns the Python path's
+        transfer function (:meth:`~master.fmi.fmu.FMUInstance.link`, for a one-off transfer
+        outside :meth:`run`); its ``buffer`` holds the outputs after each :meth:`run`."""
+        transfer = src.link(names, dst, dst_names)
+        buf = transfer.buffer
+        self._plan.append((_GET, src, list(names), (transfer.vr, buf)))
+        n, vr, _ = dst._arrays(dst_names)
+        self._plan.append((_SET, dst, list(dst_names), (vr, buf, n.value)))
+        self._python.append((transfer, False))
+        return transfer
+
+    def step(self, fmu: FMUInstance) -> None:
+        """fmi2DoStep(t, h) of ``fmu``."""
+        self._plan.append((_STEP, fmu, (), None))
+        self._python.append((fmu.do_step, True))
+        self._steppers.append(fmu)
+
+    def build(self) -> Exchange:
+        """Fix the sequence; :meth:`run` is ready after this."""
+        self.run = self._native_run() if self.native else self._python_run()
+        return self
+
+    # ------------------------------------------------------------ the two paths
+    def _python_run(self) -> Callable[[float, float], None]:
+        calls = tuple(self._python)
+
+        def run(t: float, h: float) -> None:
+            for fn, timed in calls:
+                if timed:
+                    fn(t, h)
+                else:
+                    fn()
+        return run
+
+    def _native_run(self) -> Callable[[float, float], None]:
+        ops = (_Op * len(self._plan))()
+        st = monitor.active()
+        supervised = st is not None and all(fmu._mon >= 0 for _, fmu, _, _ in self._plan)
+        keep: list[Any] = [ops]
+        for op, (kind, fmu, names, arrays) in zip(ops, self._plan):
+            fast = fmu._fast
+            op.kind, op.component = kind, fmu._c
+            if kind == _STEP:
+                op.function, func = ctypes.cast(fast.do_step, ctypes.c_void_p).value, "fmi2DoStep"
+            else:
+                vr, buf = arrays[0], arrays[1]
+                op.vr, op.values = ctypes.addressof(vr), ctypes.addressof(buf)
+                op.n = len(vr) if kind == _GET else arrays[2]
+                keep += [vr, buf]
+                if kind == _GET:
+                    op.function, func = ctypes.cast(fast.get_real, ctypes.c_void_p).value, "fmi2GetReal"
+                    op.errors = ctypes.addressof(fmu._errors)
+                else:
+                    op.function, func = ctypes.cast(fast.set_real, ctypes.c_void_p).value, "fmi2SetReal"
+            op.what = monitor.code(func) | (max(fmu._mon, 0) << 32)
+        self._keep = keep
+        stop = (ctypes.c_int * 2)()
+        ops_p, count = ctypes.addressof(ops), len(self._plan)
+        mon_p = ctypes.addressof(st) if supervised else None
+        stop_p = ctypes.addressof(stop)
+        fn, steppers, stopped = self._fn, tuple(self._steppers), self._stopped
+        #: the C call of one step, ``f(*args[:3], t, h, *args[3:])`` (benchmarks/bench_attitude_step.py)
+        self.c_call = (fn, (ops_p, 0, count), (mon_p, stop_p))
+
+        def run(t: float, h: float) -> None:
+            i = fn(ops_p, 0, count, t, h, mon_p, stop_p)
+            while i >= 0:                  # a fault (raises) or a sum that only overflowed (resumes)
+                i = fn(ops_p, stopped(i, stop[0], stop[1], t, h), count, t, h, mon_p, stop_p)
+            for fmu in steppers:
+                fmu.time = t + h
+        return run
+
+    def _stopped(self, i: int, why: int, status: int, t: float, h: float) -> int:
+        """Raise the error the Python path raises for operation ``i``; or, when its outputs'
+        sum only overflowed, the index to resume from."""
+        for kind, fmu, _, _ in self._plan[:i]:
+            if kind == _STEP:
+                fmu.time = t + h
+        kind, fmu, names, arrays = self._plan[i]
+        if kind == _STEP:
+            raise fmu._error(f"fmi2DoStep(t={t:.6g} s, h={h:.6g} s)", status)
+        if kind == _SET:
+            raise fmu._error("fmi2SetReal", status)
+        if why == _STOP_STATUS:
+            raise fmu._error("fmi2GetReal", status)
+        if why == _STOP_LOGGED_ERROR:
+            raise fmu._error("fmi2GetReal", 3)
+        bad = fmu._nonfinite(names, arrays[1][:])
+        if bad:
+            raise bad
+        return i + 1
