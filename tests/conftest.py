@@ -59,3 +59,4 @@ def fmu_paths():
     out = {Path(p).stem: Path(p) for p in paths}
     assert set(out) == set(MODELS), (sorted(out), sorted(MODELS))
     return out
+

@@ -33,6 +33,7 @@ from fmpy import read_model_description
 from interop_cases import CASES, check_nontrivial
 from master.fmi.build import MODELS
 from master.interop.hosts import run_fmu_fmpy
+from once import once_per_session
 from native_hosts import describe, host_env, ours, read_csv, require_tool, run_valgrind
 
 pytestmark = pytest.mark.interop
@@ -126,10 +127,18 @@ def test_compliance_checker_matches_fmpy(model, fmu_paths, tmp_path):
     _assert_matches(read_csv(tmp_path / "checker.csv"), ref, outputs, f"{CHECKER} {model}", rtol=0.0)
 
 
+#: the numpy FMU whose checker run is made without valgrind-ld.supp: it serves both
+#: test_compliance_checker_under_valgrind_reports_no_error (every error but the loader's
+#: strncmp/is_dst read counts) and test_what_the_suppression_hides… (one valgrind run less; the
+#: other numpy FMUs' runs, with the suppression file, show that the file hides exactly those)
+UNSUPPRESSED = "WheelRigidBody"
+
+
 @pytest.fixture(scope="module")
 def checker_under_valgrind(fmu_paths, tmp_path_factory):
     """{model: (completed process, memcheck errors)} of the checker under valgrind, every FMU
-    of the registry, two runs at a time (valgrind is slow and single-threaded)."""
+    of the registry, two runs at a time (valgrind is slow and single-threaded); the run of
+    UNSUPPRESSED is made without valgrind-ld.supp."""
     from concurrent.futures import ThreadPoolExecutor
     exe = require_tool(CHECKER)
 
@@ -137,14 +146,19 @@ def checker_under_valgrind(fmu_paths, tmp_path_factory):
         d = tmp_path_factory.mktemp(f"vg_{model}")
         h = CASES[model][2] if model in CASES else 1.0
         return run_valgrind(_checker_cmd(exe, fmu_paths[model], d, h, VALGRIND_STEPS), d / "vg.xml",
-                            host_env(d), d)
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        return dict(zip(MODELS, pool.map(run, MODELS)))
+                            host_env(d), d, suppress=model != UNSUPPRESSED)
+    def run_all(_folder):
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            return dict(zip(MODELS, pool.map(run, MODELS)))
+    return once_per_session(tmp_path_factory, "tests/interop/test_c_hosts.py checker_under_valgrind", run_all)
 
 
 @pytest.mark.parametrize("model", MODELS)
 def test_compliance_checker_under_valgrind_reports_no_error(model, checker_under_valgrind):
     r, errors = checker_under_valgrind[model]
+    if model == UNSUPPRESSED:
+        # made without the suppression file: what it would hide (the loader's read) is not counted
+        errors = [e for e in errors if not _is_loader_strncmp(e)]
     assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
     assert _checker_counts(r.stdout + r.stderr) == (0, 0, 0), r.stdout[-2000:]
     assert not errors, f"{len(errors)} memcheck error(s) with {model}:\n{describe(errors)}"
@@ -155,13 +169,12 @@ def _is_loader_strncmp(error):
     return "strncmp" in error["fns"] and "is_dst" in error["fns"] and not ours(error)
 
 
-def test_what_the_suppression_hides_is_the_loaders_and_comes_with_numpy_alone(fmu_paths, tmp_path):
-    """Without valgrind-ld.supp the checker on a numpy FMU reports only the dynamic loader's
-    strncmp/is_dst reads (no frame in an FMU binary), and a bare ``python -c "import numpy"``,
-    with no FMU and no orbatt, reports the same: the suppression hides nothing of ours."""
-    exe = require_tool(CHECKER)
-    r, errors = run_valgrind(_checker_cmd(exe, fmu_paths["WheelRigidBody"], tmp_path, 1.0, VALGRIND_STEPS),
-                             tmp_path / "vg.xml", host_env(tmp_path), tmp_path, suppress=False)
+def test_what_the_suppression_hides_is_the_loaders_and_comes_with_numpy_alone(checker_under_valgrind, tmp_path):
+    """Without valgrind-ld.supp the checker on a numpy FMU (UNSUPPRESSED's run of the fixture)
+    reports only the dynamic loader's strncmp/is_dst reads (no frame in an FMU binary), and a
+    bare ``python -c "import numpy"``, with no FMU and no orbatt, reports the same: the
+    suppression hides nothing of ours."""
+    r, errors = checker_under_valgrind[UNSUPPRESSED]
     assert r.returncode == 0, r.stderr[-2000:]
     assert errors and all(_is_loader_strncmp(e) for e in errors), describe(errors)
     env = host_env(tmp_path)

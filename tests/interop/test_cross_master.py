@@ -38,6 +38,7 @@ pytest.importorskip("libcosimpy")
 
 from cross_helpers import compare, from_master, from_ours, run_other  # noqa: E402
 from master.interop.ssp import export_ssp  # noqa: E402
+from once import once_per_session  # noqa: E402
 
 pytestmark = pytest.mark.interop
 
@@ -51,17 +52,18 @@ LIMIT = math.radians(5.0)
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory, fmu_paths):
-    from master.engine.run import run_scenario
-    tmp = tmp_path_factory.mktemp("cross")
-    info = export_ssp(SCENARIO, tmp / "paper_coupled.ssp", overrides=OVERRIDES)
-    res = {m: run_other(m, info["path"], tmp, EVERY) for m in ("ecos", "libcosim")}
-    man = run_scenario(SCENARIO, tmp / "ours", overrides=OVERRIDES, progress=False, plot=False)
-    walls = {m: r["wall_time_s"] for m, r in res.items()}
-    walls["ours"] = man["wall_time_s"]
-    print(f"\ncross-master, {info['n_steps']} steps of {info['step_size']} s: wall times "
-          + ", ".join(f"{m} {w:.2f} s" for m, w in walls.items()))
-    return {"ecos": from_master(res["ecos"]), "libcosim": from_master(res["libcosim"]),
-            "ours": from_ours(tmp / "ours" / "results.csv"), "info": info}
+    def compute(tmp):
+        from master.engine.run import run_scenario
+        info = export_ssp(SCENARIO, tmp / "paper_coupled.ssp", overrides=OVERRIDES)
+        res = {m: run_other(m, info["path"], tmp, EVERY) for m in ("ecos", "libcosim")}
+        man = run_scenario(SCENARIO, tmp / "ours", overrides=OVERRIDES, progress=False, plot=False)
+        walls = {m: r["wall_time_s"] for m, r in res.items()}
+        walls["ours"] = man["wall_time_s"]
+        print(f"\ncross-master, {info['n_steps']} steps of {info['step_size']} s: wall times "
+              + ", ".join(f"{m} {w:.2f} s" for m, w in walls.items()))
+        return {"ecos": from_master(res["ecos"]), "libcosim": from_master(res["libcosim"]),
+                "ours": from_ours(tmp / "ours" / "results.csv"), "info": info}
+    return once_per_session(tmp_path_factory, 'tests/interop/test_cross_master.py runs', compute)
 
 
 def test_ecos_and_libcosim_agree(runs):

@@ -32,6 +32,7 @@ from cross_helpers import compare, from_master, from_ours, run_other  # noqa: E4
 from master.config.formation import load_formation  # noqa: E402
 from master.interop.ssp import export_ssp  # noqa: E402
 from formation_cases import TWO_CHASERS  # noqa: E402
+from once import once_per_session  # noqa: E402
 
 pytestmark = pytest.mark.interop
 
@@ -45,25 +46,26 @@ LIMIT = math.radians(5.0)
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory, fmu_paths):
-    from master.engine.run import run_scenario
-    tmp = tmp_path_factory.mktemp("cross2")
-    scenario = tmp / "pair.toml"
-    scenario.write_text((ROOT / "scenarios" / "paper_coupled.toml").read_text() + CHASERS)
-    info = export_ssp(scenario, tmp / "pair.ssp", overrides=OVERRIDES)
-    assert len(info["fmus"]) == 12 and "far.gate" in info["fmus"]
-    res = {m: run_other(m, info["path"], tmp, EVERY) for m in ("ecos", "libcosim")}
-    man = run_scenario(scenario, tmp / "ours", overrides=OVERRIDES, progress=False, plot=False)
-    assert man["finished"] and man["algorithm"] == "fixed-step"
-    out = {m: {n: from_master(r, f"{n}.") for n in NAMES} for m, r in res.items()}
-    out["ours"] = {n: from_ours(tmp / "ours" / n / "results.csv") for n in NAMES}
-    out["raw"] = res
-    out["alone"] = {}
-    for name, sc in load_formation(scenario, OVERRIDES).chasers:
-        alone = export_ssp(sc, tmp / f"{name}.ssp")["path"]
-        for m in ("ecos", "libcosim"):
-            (tmp / f"{m}_{name}").mkdir()
-            out["alone"][m, name] = run_other(m, alone, tmp / f"{m}_{name}", EVERY)
-    return out
+    def compute(tmp):
+        from master.engine.run import run_scenario
+        scenario = tmp / "pair.toml"
+        scenario.write_text((ROOT / "scenarios" / "paper_coupled.toml").read_text() + CHASERS)
+        info = export_ssp(scenario, tmp / "pair.ssp", overrides=OVERRIDES)
+        assert len(info["fmus"]) == 12 and "far.gate" in info["fmus"]
+        res = {m: run_other(m, info["path"], tmp, EVERY) for m in ("ecos", "libcosim")}
+        man = run_scenario(scenario, tmp / "ours", overrides=OVERRIDES, progress=False, plot=False)
+        assert man["finished"] and man["algorithm"] == "fixed-step"
+        out = {m: {n: from_master(r, f"{n}.") for n in NAMES} for m, r in res.items()}
+        out["ours"] = {n: from_ours(tmp / "ours" / n / "results.csv") for n in NAMES}
+        out["raw"] = res
+        out["alone"] = {}
+        for name, sc in load_formation(scenario, OVERRIDES).chasers:
+            alone = export_ssp(sc, tmp / f"{name}.ssp")["path"]
+            for m in ("ecos", "libcosim"):
+                (tmp / f"{m}_{name}").mkdir()
+                out["alone"][m, name] = run_other(m, alone, tmp / f"{m}_{name}", EVERY)
+        return out
+    return once_per_session(tmp_path_factory, 'tests/interop/test_cross_master_formation.py runs', compute)
 
 
 @pytest.mark.parametrize("master", ["ecos", "libcosim"])

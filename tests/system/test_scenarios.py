@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from master.engine.run import run_scenario
+from once import once_per_session
 
 pytestmark = pytest.mark.system
 
@@ -33,16 +34,17 @@ def _events(out):
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    """Each scenario run once per algorithm (cached for the module)."""
+    """Each scenario run once per algorithm (once per session, whichever xdist worker asks first)."""
     cache = {}
 
     def get(name, algorithm="paper", overrides=()):
         key = (name, algorithm, tuple(overrides))
         if key not in cache:
-            out = tmp_path_factory.mktemp(f"{name}_{algorithm}")
-            m = run_scenario(SCEN / f"{name}.toml", out, algorithm=algorithm, overrides=overrides,
-                             progress=False, plot=False)
-            cache[key] = (m, out)
+            def run(folder):
+                out = folder / "run"
+                return run_scenario(SCEN / f"{name}.toml", out, algorithm=algorithm, overrides=overrides,
+                                    progress=False, plot=False), out
+            cache[key] = once_per_session(tmp_path_factory, ("tests/system/test_scenarios.py", *key), run)
         return cache[key]
     return get
 
