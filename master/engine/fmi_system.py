@@ -44,29 +44,38 @@ class FMIOrbits:
     """Target and chaser orbit FMUs and the guidance FMU (implements ``Orbits``)."""
 
     def __init__(self, target: FMUInstance, chaser: FMUInstance, guidance: FMUInstance,
-                 connections: tuple[Connection, ...], mu: float) -> None:
+                 connections: tuple[Connection, ...], mu: float, native: Optional[bool] = None) -> None:
         self.target, self.chaser, self.guid = target, chaser, guidance
         self.mu = mu
-        self._chaser_accel = chaser.setter(_v3("accel"))
         self._target_accel = target.setter(_v3("accel"))
         self._chaser_get = chaser.getter(_v3("r") + _v3("v"))
         self._target_get = target.getter(_v3("r") + _v3("v"))
+        # per step: accel → chaser, fmi2DoStep(chaser), chaser r, v; fmi2DoStep(target), target r, v;
+        # fmi2DoStep(guidance): one call into C where the library is (Exchange)
+        ex = Exchange(native)
+        self._accel = ex.put(chaser, _v3("accel"))
+        ex.step(chaser)
+        self._chaser_rv = ex.take(chaser, _v3("r") + _v3("v"))
+        ex.step(target)
+        self._target_rv = ex.take(target, _v3("r") + _v3("v"))
+        ex.step(guidance)
+        self._ex = ex.build()
+        self._exchange = ex.run
+        self.exchange: str = ex.note
         links = (inputs_from(connections, chaser.name, guidance.name)
                  + inputs_from(connections, target.name, guidance.name))
         self._g_set = guidance.setter([dst for _, dst in links])
         self._g_get = guidance.getter(_v3("accel_cmd"))
         self._target_accel(ZERO3)
-        self._chaser_accel(ZERO3)
+        chaser.setter(_v3("accel"))(ZERO3)
         self.chaser_rv: RV = _rv(self._chaser_get())
         self.target_rv: RV = _rv(self._target_get())
 
     def step(self, t: float, h: float, accel: VecLike) -> None:
-        self._chaser_accel(accel)
-        self.chaser.do_step(t, h)
-        self.chaser_rv = _rv(self._chaser_get())
-        self.target.do_step(t, h)
-        self.target_rv = _rv(self._target_get())
-        self.guid.do_step(t, h)
+        self._accel[:] = (accel[0], accel[1], accel[2])
+        self._exchange(t, h)
+        self.chaser_rv = _rv(self._chaser_rv[:])
+        self.target_rv = _rv(self._target_rv[:])
 
     def guidance(self) -> Vec3:
         (rc, vc), (rt, vt) = self.chaser_rv, self.target_rv
@@ -230,10 +239,12 @@ class FMISystem:
         if "chaser" in I:
             self.orbits = FMIOrbits(I["target"], I["chaser"], I["guidance"], connections, sc.target.mu_m3_s2)
         if "attitude" in I:
-            self.attitude = loop = FMIAttitudeLoop(I["attitude"], I["controller"], connections)
-            self.exchange = loop.exchange
+            self.attitude = FMIAttitudeLoop(I["attitude"], I["controller"], connections)
         if "gate" in I:
             self.gate = FMIGate(I["gate"])
+        loop = self.attitude or self.orbits
+        if isinstance(loop, (FMIAttitudeLoop, FMIOrbits)):
+            self.exchange = loop.exchange
 
     def close(self) -> None:
         errors = []

@@ -160,6 +160,23 @@ class Exchange:
         self._python.append((transfer, False))
         return transfer
 
+    def put(self, fmu: FMUInstance, names: Sequence[str]) -> Any:
+        """fmi2SetReal of ``names`` of ``fmu`` from an array the caller fills before each
+        :meth:`run`; returns that array."""
+        n, vr, buf = fmu._arrays(names)
+        setter = fmu.setter(names)
+        self._plan.append((_SET, fmu, list(names), (vr, buf, n.value)))
+        self._python.append((lambda: setter(buf), False))
+        return buf
+
+    def take(self, fmu: FMUInstance, names: Sequence[str]) -> Any:
+        """fmi2GetReal of ``names`` of ``fmu`` into an array (checked as by
+        :meth:`~master.fmi.fmu.FMUInstance.getter`); returns that array."""
+        get_values, buf, vr = fmu._reader(names)
+        self._plan.append((_GET, fmu, list(names), (vr, buf)))
+        self._python.append((get_values, False))
+        return buf
+
     def step(self, fmu: FMUInstance) -> None:
         """fmi2DoStep(t, h) of ``fmu``."""
         self._plan.append((_STEP, fmu, (), None))

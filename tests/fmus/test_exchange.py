@@ -219,6 +219,32 @@ def test_native_and_python_paths_give_bit_identical_steps(fmu_paths, native_run)
         s_python.close()
 
 
+def test_the_orbit_step_is_bit_identical_on_both_paths(fmu_paths, native_run):
+    from master.config.locate import find_scenario
+    from master.config.scenario import load_scenario
+    from master.engine.fmi_system import FMIOrbits
+    from master.engine.system import open_system
+    from master.engine.topology import coupled_connections
+    sc = load_scenario(find_scenario("paper_guidance_only"))
+    systems = [open_system(sc, backend="fmi") for _ in range(2)]
+    try:
+        native = systems[0].orbits
+        o = systems[1].orbits
+        python = FMIOrbits(o.target, o.chaser, o.guid, coupled_connections(), o.mu, native=False)
+        assert native.exchange.startswith("native") and python.exchange.startswith("python")
+        h = sc.run.orbit_step_s
+        for k in range(50):
+            a = native.guidance()
+            assert a == python.guidance(), k
+            native.step(k * h, h, a)
+            python.step(k * h, h, a)
+            assert (native.chaser_rv, native.target_rv) == (python.chaser_rv, python.target_rv), k
+        assert native.chaser.time == python.guid.time == 50 * h
+    finally:
+        for s in systems:
+            s.close()
+
+
 @pytest.mark.parametrize("fault", ["controller reads a NaN reference", "attitude integrates a NaN torque"])
 def test_native_and_python_paths_raise_the_same_error(fmu_paths, native_run, fault):
     from master.errors import FMUError

@@ -179,3 +179,23 @@ def test_fmi_and_direct_core_runs_are_identical(tmp_path, algorithm):
                  for b in ("fmi", "core")]
     assert summaries[0] == summaries[1]
     assert runs["fmi"]["events"] == runs["core"]["events"] and runs["fmi"]["rows"] == runs["core"]["rows"]
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_native_and_python_exchange_give_byte_identical_runs(tmp_path, algorithm, monkeypatch):
+    """The master's C exchange (master/fmi/exchange.py) makes the same FMI calls as the Python
+    path: results.csv and events.csv of the coupled scenario are byte-identical, and the
+    manifest says which path ran."""
+    from master.fmi import exchange
+    paths = {}
+    for way in ("native", "python"):
+        monkeypatch.setenv(exchange.ENV, way)
+        monkeypatch.setattr(exchange, "_loaded", None)
+        m = run_scenario(SCEN / "paper_coupled.toml", tmp_path / way, algorithm=algorithm,
+                         overrides=["run.orbits=0.5"], progress=False, plot=False)
+        assert m["fmi_exchange"].startswith(way), m["fmi_exchange"]
+        paths[way] = tmp_path / way
+    for name in ("results.csv", "events.csv"):
+        native, python = (paths[w] / name for w in ("native", "python"))
+        assert native.read_bytes() == python.read_bytes(), name
+    assert len((paths["native"] / "events.csv").read_text().splitlines()) > 10
