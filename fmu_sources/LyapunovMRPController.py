@@ -25,7 +25,5 @@ class LyapunovMRPController(PortSlave):
             "sigma", "omega", "h_body", "sigma_ref", "omega_ref", "ext_torque")
         out = lyapunov_control(self.body, self.k1, self.k2, sigma, omega, h_body, sigma_ref, omega_ref,
                                ext_torque, self.torque_max, self.saturate)
-        self.put("wheel_torque", out.wheel_torque)
-        self.put("sigma_err", out.sigma_err)
-        self.put("attitude_error", out.attitude_error)
-        self.put("slew_time", out.slew_time)
+        self.put_block(("wheel_torque", "sigma_err", "attitude_error", "slew_time"),
+                       (*out.wheel_torque, *out.sigma_err, float(out.attitude_error), float(out.slew_time)))

@@ -28,10 +28,7 @@ class WheelRigidBody(PortSlave):
 
     def _publish(self):
         self.omega = attitude.body_rate(self.body, self.h_b, self.h_a)
-        self.put("sigma", self.sigma)
-        self.put("omega", self.omega)
-        self.put("h_body", self.h_b)
-        self.put("h_wheel", self.h_a)
+        self.put_block(("sigma", "omega", "h_body", "h_wheel"), (*self.sigma, *self.omega, *self.h_b, *self.h_a))
 
     def compute_lazy(self):
         self.put("wheel_speed", attitude.wheel_speeds(self.body, self.h_a, self.omega))

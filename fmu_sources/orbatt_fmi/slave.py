@@ -94,6 +94,7 @@ class PortSlave(Fmi2Slave):
         self._in_init = False
         self._vec_ix = {}      # name -> itemgetter of name[1..3]
         self._put_ix = {}      # name -> where put() writes it (see _slot)
+        self._block_ix = {}    # tuple of names -> slice put_block() writes, or None (see _block)
         self._runs = {}        # tuple of value references -> slice or None (see _run)
         # outputs computed only when read (LAZY_OUTPUTS vector names), e.g. diagnostics
         self._lazy_vrs = frozenset(i for i, p in enumerate(self.PORTS)
@@ -162,6 +163,37 @@ class PortSlave(Fmi2Slave):
             v = self.v
             for i, x in zip(slot, values):
                 v[i] = float(x)
+
+    def put_block(self, names, values):
+        """Write ``values``: the values of ``names`` (vectors of three or scalars), one after the other.
+
+        ``self.put_block(("sigma", "omega"), sigma + omega)`` is ``self.put("sigma", sigma);
+        self.put("omega", omega)`` in one list slice assignment when the ports of ``names`` are
+        consecutive and ``values`` is a tuple of the right length (the hot path: a step's
+        outputs); otherwise one :meth:`put` per name.
+        """
+        try:
+            where = self._block_ix[names]
+        except KeyError:
+            where = self._block_ix.setdefault(names, self._block(names))
+        if where is not None and values.__class__ is tuple and len(values) == where.stop - where.start:
+            self.v[where] = values
+            return
+        k = 0
+        for name in names:
+            if name in self.index:
+                self.put(name, values[k])
+                k += 1
+            else:
+                self.put(name, values[k:k + 3])
+                k += 3
+
+    def _block(self, names):
+        """slice(a, b) when the ports of ``names`` (in order) are a, a+1, …, b−1, else None."""
+        ix = []
+        for name in names:
+            ix += [self.index[name]] if name in self.index else [self.index[f"{name}[{n}]"] for n in (1, 2, 3)]
+        return slice(ix[0], ix[0] + len(ix)) if ix == list(range(ix[0], ix[0] + len(ix))) else None
 
     def _slot(self, name):
         """Where ``put`` writes ``name``: a slice for contiguous ``name[1..3]``, the index of a scalar, or the 3 indices."""

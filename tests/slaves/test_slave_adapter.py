@@ -115,3 +115,30 @@ def test_put_writes_vectors_and_scalars_in_place():
     with pytest.raises(IndexError):
         s.put("c", (1.0, 2.0))
     assert len(s.v) == n
+
+
+class Scattered(PortSlave):
+    """Outputs in the order c, s, d, with an input between s and d: c and s are consecutive, d is not."""
+    PORTS = (vector("c", "output", "m", "c", (0.0, 0.0, 0.0))
+             + scalar("s", "output", "m", "s", 0.0)
+             + vector("u", "input", "m", "u", (7.0, 8.0, 9.0))
+             + vector("d", "output", "m", "d", (0.0, 0.0, 0.0)))
+    MODEL_DESCRIPTION = "test scattered outputs"
+
+
+def test_put_block_writes_consecutive_ports_in_one_slice_and_others_one_by_one():
+    """put_block() equals one put() per name: one slice for consecutive ports and a tuple of
+    the right length; per name otherwise (ports apart, a list, a wrong length fails as put())."""
+    s = make_slave(Scattered)
+    n = len(s.v)
+    s.put_block(("c", "s"), (1.0, 2.0, 3.0, 4.0))
+    assert s._block_ix[("c", "s")] == slice(s.index["c[1]"], s.index["s"] + 1)
+    assert s.vec("c") == (1.0, 2.0, 3.0) and s.v[s.index["s"]] == 4.0
+    s.put_block(("s", "d"), (5.0, 6.0, 7.0, 8.0))              # not consecutive: u lies between
+    assert s._block_ix[("s", "d")] is None
+    assert s.v[s.index["s"]] == 5.0 and s.vec("d") == (6.0, 7.0, 8.0) and s.vec("u") == (7.0, 8.0, 9.0)
+    s.put_block(("c", "s"), [1, 2, 3, 4])                       # a list: per name, as floats
+    assert s.vec("c") == (1.0, 2.0, 3.0) and all(type(x) is float for x in s.vec("c"))
+    with pytest.raises(IndexError):
+        s.put_block(("c", "s"), (1.0, 2.0, 3.0))                # one value short
+    assert len(s.v) == n
