@@ -11,6 +11,10 @@ def once_per_session(tmp_path_factory, key, compute):
     pickles the result next to it; the others wait for the lock and read that result.
     ``folder`` is a fresh folder of that shared tree for the computation's files. When
     ``compute`` raises, nothing is kept and the next caller tries again.
+
+    A worker that waits here is idle: the modules that use this also mark their tests
+    ``xdist_group``, so that ``--dist loadgroup`` (the README's test command) sends them to
+    one worker; the lock keeps any other way of running the tests correct.
     """
     import fcntl
     import hashlib

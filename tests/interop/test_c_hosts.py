@@ -153,6 +153,7 @@ def checker_under_valgrind(fmu_paths, tmp_path_factory):
     return once_per_session(tmp_path_factory, "tests/interop/test_c_hosts.py checker_under_valgrind", run_all)
 
 
+@pytest.mark.xdist_group("checker_under_valgrind")       # one worker, no waiting (--dist loadgroup)
 @pytest.mark.parametrize("model", MODELS)
 def test_compliance_checker_under_valgrind_reports_no_error(model, checker_under_valgrind):
     r, errors = checker_under_valgrind[model]
@@ -169,6 +170,7 @@ def _is_loader_strncmp(error):
     return "strncmp" in error["fns"] and "is_dst" in error["fns"] and not ours(error)
 
 
+@pytest.mark.xdist_group("checker_under_valgrind")
 def test_what_the_suppression_hides_is_the_loaders_and_comes_with_numpy_alone(checker_under_valgrind, tmp_path):
     """Without valgrind-ld.supp the checker on a numpy FMU (UNSUPPRESSED's run of the fixture)
     reports only the dynamic loader's strncmp/is_dst reads (no frame in an FMU binary), and a

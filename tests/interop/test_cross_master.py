@@ -40,7 +40,8 @@ from cross_helpers import compare, from_master, from_ours, run_other  # noqa: E4
 from master.interop.ssp import export_ssp  # noqa: E402
 from once import once_per_session  # noqa: E402
 
-pytestmark = pytest.mark.interop
+# one xdist worker runs the module (--dist loadgroup): its shared runs are made once, no worker waits
+pytestmark = [pytest.mark.interop, pytest.mark.xdist_group("cross_master")]
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "scenarios" / "paper_coupled.toml"

@@ -34,7 +34,8 @@ from master.interop.ssp import export_ssp  # noqa: E402
 from formation_cases import TWO_CHASERS  # noqa: E402
 from once import once_per_session  # noqa: E402
 
-pytestmark = pytest.mark.interop
+# one xdist worker runs the module (--dist loadgroup): its shared runs are made once, no worker waits
+pytestmark = [pytest.mark.interop, pytest.mark.xdist_group("cross_master_formation")]
 
 ROOT = Path(__file__).resolve().parents[2]
 CHASERS = TWO_CHASERS

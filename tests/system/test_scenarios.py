@@ -15,7 +15,8 @@ import pytest
 from master.engine.run import run_scenario
 from once import once_per_session
 
-pytestmark = pytest.mark.system
+# one xdist worker runs the module (--dist loadgroup): its shared runs are made once, no worker waits
+pytestmark = [pytest.mark.system, pytest.mark.xdist_group("scenario_runs")]
 
 ROOT = Path(__file__).resolve().parents[2]
 SCEN = ROOT / "scenarios"
