@@ -10,7 +10,9 @@ imports, FMU loading and results writing included). For each it reports the
 wall time and the CPU time of the process (user + system, from ``getrusage``;
 on a shared machine the wall time also counts the wait for a core). Best of
 ``--repeat`` rounds; the ratio FMI / core is given for the best round and
-computed from the two runs of that one round. Not a test: timings depend on
+computed from the two runs of that one round, then for every round (with their
+median) and as best FMI CPU over best core CPU: on a shared machine whose speed
+changes within seconds, one round's ratio alone can be off by 30 %. Not a test: timings depend on
 the machine.
 """
 import argparse
@@ -74,6 +76,11 @@ def main():
               f"{'' if co is None else f'{co:.3f}':>13}")
     print("all rounds (fmi wall, core wall) [s]: "
           + ", ".join(f"({r['fmi'][0]:.2f}, {r['core'][0]:.2f})" for r in rounds))
+    # a shared machine's speed changes within seconds: the ratio of each round, and their median
+    ratios = sorted(r["fmi"][1] / r["core"][1] for r in rounds)
+    print("FMI / core CPU per round: " + ", ".join(f"{x:.2f}" for x in ratios)
+          + f";  median {ratios[len(ratios) // 2]:.2f}x;  best FMI CPU / best core CPU "
+          f"{min(r['fmi'][1] for r in rounds) / min(r['core'][1] for r in rounds):.2f}x")
     print(json.dumps({"fmi_wall_s": fw, "fmi_cpu_s": fc, "core_wall_s": cw, "core_cpu_s": cc,
                       "ratio_wall": fw / cw, "ratio_cpu": fc / cc, "fmi_rtf_wall": sim / fw}))
 

@@ -60,3 +60,28 @@ def fmu_paths():
     assert set(out) == set(MODELS), (sorted(out), sorted(MODELS))
     return out
 
+
+
+#: Test modules that take the longest, longest first (``pytest --durations=0``, summed per
+#: module, this machine). Collected first, so that pytest-xdist starts them first and the
+#: many short tests fill both workers at the end; collected in file order, the system tier
+#: came last and one worker finished its long tests alone.
+HEAVY_FIRST = (
+    "interop/test_c_hosts.py", "system/test_scenarios.py", "system/test_formations.py",
+    "faults/test_supervised_faults.py", "faults/test_hostile_inputs.py", "faults/test_output_folder.py",
+    "system/test_cli.py", "system/test_swaps.py", "sweep/test_sweep.py", "interop/test_non_python_host.py",
+    "interop/test_cross_master_formation.py", "interop/test_cross_master.py",
+)
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {name: k for k, name in enumerate(HEAVY_FIRST)}
+    tests_dir = Path(__file__).resolve().parent
+
+    def key(item):
+        try:
+            rel = Path(str(item.fspath)).resolve().relative_to(tests_dir).as_posix()
+        except ValueError:
+            return len(rank)
+        return rank.get(rel, len(rank))
+    items.sort(key=key)          # stable: the order within a module and among the others is kept
