@@ -312,14 +312,23 @@ def _units(root: ET.Element, units_used: set[str]) -> None:
             ET.SubElement(un, "ssc:BaseUnit", {k: str(e) for k, e in UNIT_EXPONENTS.get(u, {}).items()})
 
 
+def _umask() -> int:
+    """This process's umask (os.umask sets it to read it: set back at once)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def _write_archive(out: Path, xml: str, entry_of: dict[Path, str]) -> Path:
     """Write the .ssp (the SystemStructure.ssd and the FMUs in resources/); return its path.
 
-    A fresh temporary name next to OUT (mkstemp: O_EXCL, no symlink followed) is renamed over it.
+    A fresh temporary name next to OUT (mkstemp: O_EXCL, no symlink followed) is renamed over it,
+    with the mode any new file of the user gets (0666 less the umask), not mkstemp's 0600.
     """
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, 0o666 & ~_umask())      # mkstemp makes it 0600; a new file is 0666 − umask
         with os.fdopen(fd, "wb") as f, zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr("SystemStructure.ssd", '<?xml version="1.0" encoding="UTF-8"?>\n' + xml + "\n")
             for path, name in entry_of.items():

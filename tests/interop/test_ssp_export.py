@@ -163,3 +163,19 @@ def test_cli_export_ssp(tmp_path, capsys, fmu_paths):
     _, stop, step = read_experiment(out)
     sc = load_scenario(SCENARIO, ["run.orbits=0.5"])
     assert step == 0.5 and stop == pytest.approx(math.ceil(end_time(sc) / 0.5 - 1e-9) * 0.5)
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077])
+def test_the_archive_gets_the_mode_of_a_new_file_not_mkstemps(tmp_path, fmu_paths, umask):
+    """The .ssp is written under a temporary name (mkstemp: mode 0600) and renamed: it must end
+    with 0666 less the umask, as any file the user creates, so that others can read it when
+    the umask says so."""
+    import os
+    import stat
+    old = os.umask(umask)
+    try:
+        out = export_ssp(SCENARIO, tmp_path / "m.ssp", overrides=OVERRIDES)["path"]
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(os.stat(out).st_mode) == 0o666 & ~umask
+    assert [p.name for p in tmp_path.iterdir()] == ["m.ssp"]
