@@ -46,7 +46,7 @@ _STOP_STATUS, _STOP_LOGGED_ERROR, _STOP_NONFINITE = 1, 2, 3  # exchange.c STOP_*
 
 class _Op(ctypes.Structure):
     """``orbatt_op`` of exchange.c."""
-    _fields_ = [("kind", ctypes.c_int32), ("reserved", ctypes.c_int32), ("function", ctypes.c_void_p),
+    _fields_ = [("kind", ctypes.c_int32), ("marked", ctypes.c_int32), ("function", ctypes.c_void_p),
                 ("component", ctypes.c_void_p), ("vr", ctypes.c_void_p), ("n", ctypes.c_size_t),
                 ("values", ctypes.c_void_p), ("errors", ctypes.c_void_p), ("what", ctypes.c_int64)]
 
@@ -56,20 +56,64 @@ def cache_dir() -> Path:
     else ``~/.cache/orbatt``."""
     if os.environ.get("ORBATT_CACHE_DIR"):
         return Path(os.environ["ORBATT_CACHE_DIR"])
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    try:
+        base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    except RuntimeError as exc:          # no home folder known
+        raise BuildError(f"no cache folder for the exchange library ({exc}); set ORBATT_CACHE_DIR") from None
     return Path(base) / "orbatt"
 
 
-def _private_dir(path: Path) -> None:
-    """Create ``path`` (mode 0700) or check that it is this user's and writable by no one else:
-    a shared library loaded from a folder others can write to would run their code."""
-    path.mkdir(mode=0o700, parents=True, exist_ok=True)
-    st = path.stat()
+def _private(st: os.stat_result, what: str) -> Optional[str]:
+    """Why a file or folder with status ``st`` is not this user's alone (None when it is)."""
     if hasattr(os, "getuid") and st.st_uid != os.getuid():
-        raise BuildError(f"{path} belongs to another user: orbatt loads no library from it")
+        return f"{what} belongs to another user"
     if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
-        raise BuildError(f"{path} is writable by group or others: orbatt loads no library from it "
-                         f"(chmod go-w {path})")
+        return f"{what} is writable by group or others (chmod go-w {what})"
+    return None
+
+
+def _private_dir(path: Path) -> None:
+    """Create ``path`` (mode 0700) or check that it is a folder (not a symlink) of this user's that
+    no one else can write to: a shared library loaded from a folder others can write to, or
+    through a link they can repoint, would run their code."""
+    path.mkdir(mode=0o700, parents=True, exist_ok=True)
+    st = os.lstat(path)
+    if not stat.S_ISDIR(st.st_mode):
+        raise BuildError(f"{path} is a symbolic link or not a folder: orbatt loads no library from it")
+    problem = _private(st, str(path))
+    if problem:
+        raise BuildError(f"{problem}: orbatt loads no library from it")
+
+
+def _key() -> str:
+    from .ccompiler import COMMON_FLAGS, find_compiler
+    parts = [SOURCE.read_bytes(), " ".join(COMMON_FLAGS).encode(), str(find_compiler()).encode(),
+             sys.platform.encode(), os.uname().machine.encode() if hasattr(os, "uname") else b""]
+    return hashlib.sha256(b"\0".join(parts)).hexdigest()[:16]
+
+
+def _open_checked(path: Path) -> Optional[int]:
+    """A file descriptor of ``path`` when it is a regular file (not a symlink) of this user's that
+    no one else can write to; None when it is missing or is not (it is then built again)."""
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0))
+    except OSError:
+        return None
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode) or _private(st, str(path)):
+        os.close(fd)
+        return None
+    return fd
+
+
+def _build(folder: Path, out: Path) -> None:
+    """Compile into a fresh folder inside ``folder`` and rename over ``out`` (atomic: a concurrent
+    build of the same file, or a link planted under that name, is replaced, never followed)."""
+    from .ccompiler import compile_shared
+    with tempfile.TemporaryDirectory(prefix=".build-", dir=folder) as tmp:
+        built = Path(tmp) / out.name
+        compile_shared(SOURCE, built, "the master's exchange library")
+        os.replace(built, out)
 
 
 def library_path() -> Path:
@@ -77,21 +121,36 @@ def library_path() -> Path:
 
     Raises BuildError (one line) when it cannot be built.
     """
-    from .ccompiler import COMMON_FLAGS, compile_shared, find_compiler
-    code = SOURCE.read_bytes()
-    key = hashlib.sha256(b"\0".join([code, " ".join(COMMON_FLAGS).encode(), str(find_compiler()).encode(),
-                                     sys.platform.encode(), os.uname().machine.encode()
-                                     if hasattr(os, "uname") else b""])).hexdigest()[:16]
     folder = cache_dir()
     _private_dir(folder)
-    out = folder / f"exchange-{key}.so"
-    if out.is_file():
-        return out
-    with tempfile.TemporaryDirectory(prefix=".build-", dir=folder) as tmp:
-        built = Path(tmp) / out.name
-        compile_shared(SOURCE, built, "the master's exchange library")
-        os.replace(built, out)          # atomic: a concurrent build of the same file is harmless
+    out = folder / f"exchange-{_key()}.so"
+    fd = _open_checked(out)
+    if fd is None:
+        _build(folder, out)
+    else:
+        os.close(fd)
     return out
+
+
+def _load(path: Path) -> Any:
+    """The library at ``path`` once it is checked private; built again, once, when it is not or
+    cannot be loaded. Loaded by its name: the folder is this user's alone (``_private_dir``), so
+    no one else can point the name elsewhere between the check and the load."""
+    for attempt in (1, 2):
+        fd = _open_checked(path)
+        if fd is None:
+            if attempt == 2:
+                raise BuildError(f"{path} is not a private regular file after building it")
+            _build(path.parent, path)
+            continue
+        os.close(fd)
+        try:
+            return ctypes.CDLL(str(path))
+        except OSError:
+            if attempt == 2:
+                raise
+            _build(path.parent, path)           # a damaged file: build it again, once
+    raise AssertionError("unreachable")
 
 
 _loaded: Optional[tuple[Any, str]] = None
@@ -112,7 +171,7 @@ def library() -> tuple[Any, str]:
         else:
             try:
                 path = library_path()
-                fn = ctypes.CDLL(str(path))["orbatt_exchange_run"]
+                fn = _load(path)["orbatt_exchange_run"]
             except (BuildError, OSError, AttributeError) as exc:
                 if want == "native":
                     raise OrbattError(f"{ENV}=native: the exchange library cannot be used: {exc}") from None
@@ -184,7 +243,10 @@ class Exchange:
         self._steppers.append(fmu)
 
     def build(self) -> Exchange:
-        """Fix the sequence; :meth:`run` is ready after this."""
+        """Fix the sequence; :meth:`run` is ready after this (once: the C operations are built
+        for this one run function)."""
+        if self.run != self._not_built:
+            raise RuntimeError("Exchange.build called twice")
         self.run = self._native_run() if self.native else self._python_run()
         return self
 
@@ -203,11 +265,11 @@ class Exchange:
     def _native_run(self) -> Callable[[float, float], None]:
         ops = (_Op * len(self._plan))()
         st = monitor.active()
-        supervised = st is not None and all(fmu._mon >= 0 for _, fmu, _, _ in self._plan)
-        keep: list[Any] = [ops]
+        keep: list[Any] = [ops, st]      # st: the record's mapping stays while C writes to it
         for op, (kind, fmu, names, arrays) in zip(ops, self._plan):
             fast = fmu._fast
             op.kind, op.component = kind, fmu._c
+            op.marked = int(st is not None and fmu._mon >= 0)     # as monitor.wrap: marked when registered
             if kind == _STEP:
                 op.function, func = ctypes.cast(fast.do_step, ctypes.c_void_p).value, "fmi2DoStep"
             else:
@@ -221,16 +283,16 @@ class Exchange:
                 else:
                     op.function, func = ctypes.cast(fast.set_real, ctypes.c_void_p).value, "fmi2SetReal"
             op.what = monitor.code(func) | (max(fmu._mon, 0) << 32)
-        self._keep = keep
         stop = (ctypes.c_int * 2)()
+        keep.append(stop)
         ops_p, count = ctypes.addressof(ops), len(self._plan)
-        mon_p = ctypes.addressof(st) if supervised else None
+        mon_p = ctypes.addressof(st) if st is not None else None
         stop_p = ctypes.addressof(stop)
         fn, steppers, stopped = self._fn, tuple(self._steppers), self._stopped
         #: the C call of one step, ``f(*args[:3], t, h, *args[3:])`` (benchmarks/bench_attitude_step.py)
         self.c_call = (fn, (ops_p, 0, count), (mon_p, stop_p))
 
-        def run(t: float, h: float) -> None:
+        def run(t: float, h: float, _keep: list[Any] = keep) -> None:     # _keep: what C points into
             i = fn(ops_p, 0, count, t, h, mon_p, stop_p)
             while i >= 0:                  # a fault (raises) or a sum that only overflowed (resumes)
                 i = fn(ops_p, stopped(i, stop[0], stop[1], t, h), count, t, h, mon_p, stop_p)

@@ -77,18 +77,20 @@ class FakeFMU:
         return self._status()
 
 
-def _ops(a, b, vr_a, vr_b, buf, errors, mon_index=(0, 1)):
-    """get a -> buf, set buf -> b, step a, step b (what a link and two steps make)."""
+def _ops(a, b, vr_a, vr_b, buf, errors, mon_index=(0, 1), marked=(1, 1)):
+    """get a -> buf, set buf -> b, step a, step b (what a link and two steps make); ``marked``:
+    whether a's and b's calls are marked in the monitor record (their instances registered)."""
     fp = lambda f: ctypes.cast(f, ctypes.c_void_p).value
     ops = (exchange._Op * 4)()
     code = monitor.code
     ia, ib = mon_index
-    ops[0] = exchange._Op(0, 0, fp(a.get), 11, ctypes.addressof(vr_a), 3, ctypes.addressof(buf),
+    ma, mb = marked
+    ops[0] = exchange._Op(0, ma, fp(a.get), 11, ctypes.addressof(vr_a), 3, ctypes.addressof(buf),
                           ctypes.addressof(errors), code("fmi2GetReal") | ia << 32)
-    ops[1] = exchange._Op(1, 0, fp(b.set), 22, ctypes.addressof(vr_b), 2, ctypes.addressof(buf), None,
+    ops[1] = exchange._Op(1, mb, fp(b.set), 22, ctypes.addressof(vr_b), 2, ctypes.addressof(buf), None,
                           code("fmi2SetReal") | ib << 32)
-    ops[2] = exchange._Op(2, 0, fp(a.step), 11, None, 0, None, None, code("fmi2DoStep") | ia << 32)
-    ops[3] = exchange._Op(2, 0, fp(b.step), 22, None, 0, None, None, code("fmi2DoStep") | ib << 32)
+    ops[2] = exchange._Op(2, ma, fp(a.step), 11, None, 0, None, None, code("fmi2DoStep") | ia << 32)
+    ops[3] = exchange._Op(2, mb, fp(b.step), 22, None, 0, None, None, code("fmi2DoStep") | ib << 32)
     return ops
 
 
@@ -125,6 +127,32 @@ def test_calls_arguments_and_the_record_match_the_python_monitor(native_run, rec
     wrap(b2.step, 4, "fmi2DoStep")(None, 100.0, 0.5, 1)
     assert calls2 == calls
     assert (record.seq, record.t, record.t_step) == (18, 100.5, 100.0)
+
+
+def test_only_the_calls_of_registered_instances_are_marked(native_run, record):
+    """As monitor.wrap, which returns the bare function for an instance not in the record:
+    b's calls (marked 0) leave the record as a's last call left it."""
+    calls = []
+    a, b = FakeFMU("a", calls, record), FakeFMU("b", calls, record)
+    vr_a, vr_b, buf, errors = _arrays()
+    ops = _ops(a, b, vr_a, vr_b, buf, errors, mon_index=(3, 4), marked=(1, 0))
+    stop = (ctypes.c_int * 2)()
+    record.seq, record.t, record.t_step = 10, 0.0, 0.0
+    assert native_run(ctypes.addressof(ops), 0, 4, 100.0, 0.5, ctypes.addressof(record), stop) == -1
+    get = monitor.code("fmi2GetReal")
+    assert [c[3] for c in calls] == [(1, get, 3, 0.0), (0, get, 3, 0.0), (1, monitor.code("fmi2DoStep"), 3, 100.0),
+                                     (0, monitor.code("fmi2DoStep"), 3, 100.0)]
+    assert (record.seq, record.t) == (14, 100.5)
+
+
+def test_an_exchange_is_built_once(fmu_paths, native_run):
+    """A second build would leave the first run function pointing at freed operations."""
+    sc, (system,) = _attitude_systems(fmu_paths, count=1)
+    try:
+        with pytest.raises(RuntimeError, match="built? twice|build called twice"):
+            system.attitude._ex.build()
+    finally:
+        system.close()
 
 
 def test_unsupervised_runs_leave_no_record(native_run):
@@ -323,3 +351,50 @@ def test_python_is_chosen_by_the_environment(fresh_library, monkeypatch):
     from master.errors import OrbattError
     with pytest.raises(OrbattError, match="ORBATT_EXCHANGE='fast': expected 'native' or 'python'"):
         exchange.library()
+
+
+def test_a_symlinked_cache_folder_is_not_used(fresh_library, tmp_path):
+    real = tmp_path / "elsewhere"
+    real.mkdir(mode=0o700)
+    fresh_library.symlink_to(real)
+    fn, note = exchange.library()
+    assert fn is None and "symbolic link" in note and list(real.iterdir()) == []
+
+
+@pytest.mark.parametrize("plant", ["symlink to a file others can write", "group-writable file", "damaged file"])
+def test_a_library_file_that_is_not_private_or_not_whole_is_built_again(fresh_library, tmp_path, plant):
+    """The file under the library's name is opened without following a link and checked
+    (regular, the user's, writable by no one else) before it is loaded; otherwise, or when it
+    cannot be loaded, it is built again (renamed over the name: a link is replaced, not followed)."""
+    _private_dir = exchange._private_dir
+    _private_dir(fresh_library)
+    name = fresh_library / f"exchange-{exchange._key()}.so"
+    target = tmp_path / "theirs.so"
+    target.write_bytes(b"not a library")
+    if plant.startswith("symlink"):
+        os.chmod(target, 0o666)
+        name.symlink_to(target)
+    elif plant.startswith("group"):
+        name.write_bytes(b"x")
+        os.chmod(name, 0o664)
+    else:
+        name.write_bytes(b"\x7fELF damaged")
+        os.chmod(name, 0o600)
+    fn, note = exchange.library()
+    assert fn is not None and note.startswith("native"), note
+    assert not name.is_symlink() and name.stat().st_size > 1000
+    assert stat.S_IMODE(name.stat().st_mode) & 0o022 == 0
+    assert target.read_bytes() == b"not a library"            # the link's target was never written
+
+
+def test_no_home_folder_is_one_line_and_falls_back(monkeypatch):
+    monkeypatch.setattr(exchange, "_loaded", None)
+    monkeypatch.delenv("ORBATT_CACHE_DIR", raising=False)
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+    monkeypatch.delenv(exchange.ENV, raising=False)
+
+    def no_home():
+        raise RuntimeError("Could not determine home directory.")
+    monkeypatch.setattr(exchange.Path, "home", staticmethod(no_home))
+    fn, note = exchange.library()
+    assert fn is None and "set ORBATT_CACHE_DIR" in note and "\n" not in note

@@ -22,7 +22,8 @@
  * OP_DO_STEP   fmi2DoStep(component, t, h, fmi2True). Stops on a status above fmi2Warning.
  *
  * With a monitor record (the supervisor's status file, mapped by master/fmi/monitor.py)
- * every call is marked exactly as monitor.wrap marks it: before the call `what` (the FMI
+ * every call of an operation with `marked` set (its instance is registered in the record)
+ * is marked exactly as monitor.wrap marks it: before the call `what` (the FMI
  * function's code | the instance's index << 32) and, for fmi2DoStep, `t_step`, then
  * `seq` += 1 (odd: inside a call); after it `seq` += 1 and, for fmi2DoStep, `t` = t + h.
  * The supervisor reads the record from another process at any time (its watchdog) and
@@ -45,7 +46,7 @@ enum { STOP_STATUS = 1, STOP_LOGGED_ERROR = 2, STOP_NONFINITE = 3 };
 
 typedef struct {
     int32_t kind;                   /* OP_* */
-    int32_t reserved;
+    int32_t marked;                 /* 1: mark the call in the monitor record (its instance is registered) */
     void *function;                 /* the FMU's fmi2GetReal / fmi2SetReal / fmi2DoStep */
     void *component;                /* its fmi2Component */
     const fmi2ValueReference *vr;   /* get / set: n value references */
@@ -75,20 +76,21 @@ int orbatt_exchange_run(const orbatt_op *ops, int start, int count, double t, do
         const orbatt_op *op = &ops[i];
         int status;
         int64_t errors_before = op->errors ? *op->errors : 0;
-        if (mon) {
-            mon->what = op->what;
+        orbatt_monitor *m = op->marked ? mon : NULL;
+        if (m) {
+            m->what = op->what;
             if (op->kind == OP_DO_STEP)
-                mon->t_step = t;
-            mon->seq = mon->seq + 1;
+                m->t_step = t;
+            m->seq = m->seq + 1;
         }
         if (op->kind == OP_DO_STEP)
             status = ((do_step_fn)op->function)(op->component, t, h, 1);
         else
             status = ((get_set_real_fn)op->function)(op->component, op->vr, op->n, op->values);
-        if (mon) {
-            mon->seq = mon->seq + 1;
+        if (m) {
+            m->seq = m->seq + 1;
             if (op->kind == OP_DO_STEP)
-                mon->t = t + h;
+                m->t = t + h;
         }
         if (status > FMI2_WARNING) {
             stop[0] = STOP_STATUS;
