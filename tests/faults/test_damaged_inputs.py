@@ -5,7 +5,8 @@ import pytest
 
 from fault_fmus import ROOT, one_error_line, orbatt
 
-pytestmark = pytest.mark.faults
+# one xdist worker runs the module (--dist loadgroup): its module-scoped fixture is made once
+pytestmark = [pytest.mark.faults, pytest.mark.xdist_group("damaged_inputs")]
 
 
 @pytest.fixture(scope="module")

@@ -42,7 +42,8 @@ from fault_fmus import orbatt
 from master.cli import main
 from master.errors import EXIT_BAD_INPUT as BAD, EXIT_FMU_FAULT as FAULT, EXIT_USAGE as USAGE
 
-pytestmark = pytest.mark.faults
+# one xdist worker runs the module (--dist loadgroup): its module-scoped fixture is made once
+pytestmark = [pytest.mark.faults, pytest.mark.xdist_group("hostile_inputs")]
 
 ROOT, FMUS, TINY = H.ROOT, H.FMUS, H.TINY
 #: [s] no refused input may take longer (in-process alarm; subprocess timeout)

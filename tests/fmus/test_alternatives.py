@@ -19,7 +19,8 @@ from orbatt_core.elements import coe2rv, rv2coe
 from orbatt_core.interfaces import DEFAULT_MODEL, MODELS, MODELS_BY_ROLE, PAPER_INERTIA, ROLES
 from orbatt_core.kepler import kepler_propagate
 
-pytestmark = pytest.mark.fmus
+# one xdist worker runs the module (--dist loadgroup): its module-scoped fixture is made once
+pytestmark = [pytest.mark.fmus, pytest.mark.xdist_group("alternatives")]
 
 #: every model of the registry that is not the paper's for its role
 ALTERNATIVES = {m.name: m.role for m in MODELS.values() if not m.paper}

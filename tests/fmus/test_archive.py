@@ -27,7 +27,8 @@ from master.fmi import archive
 from master.fmi.archive import MAX_BYTES, check_archive, clean_stale, extract_fmu
 from master.fmi.fmu import FMUInstance
 
-pytestmark = pytest.mark.fmus
+# one xdist worker runs the module (--dist loadgroup): its module-scoped fixture is made once
+pytestmark = [pytest.mark.fmus, pytest.mark.xdist_group("archive_bomb")]
 
 ROOT = Path(__file__).resolve().parents[2]
 BLOCK = 1 << 24                           # 16 MiB of zeros per repeated deflate block

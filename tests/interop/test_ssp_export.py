@@ -19,7 +19,8 @@ from master.config.scenario import load_scenario
 from master.interop.ssp import INSTANCES, PARAMETER_SET, export_ssp, read_experiment
 from master.config.parameters import role_parameters
 
-pytestmark = pytest.mark.interop
+# one xdist worker runs the module (--dist loadgroup): its module-scoped fixture is made once
+pytestmark = [pytest.mark.interop, pytest.mark.xdist_group("ssp_export")]
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "scenarios" / "paper_coupled.toml"

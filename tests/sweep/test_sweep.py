@@ -25,7 +25,8 @@ from master.errors import CampaignError
 from master.engine.run import run_scenario
 from master.campaign.sweep import run_sweep
 
-pytestmark = pytest.mark.sweep
+# one xdist worker runs the module (--dist loadgroup): its module-scoped fixture is made once
+pytestmark = [pytest.mark.sweep, pytest.mark.xdist_group("sweep_campaign")]
 
 ROOT = Path(__file__).resolve().parents[2]
 BAD_INDEX = 3
