@@ -341,9 +341,12 @@ def test_unknown_scenario_refused(tmp_path):
         load_campaign(p)
 
 
-def test_ctrl_c_keeps_finished_runs_and_resume_completes(tmp_path):
+@pytest.mark.parametrize("how", ["SIGINT to the group", "SIGTERM to the process"])
+def test_ctrl_c_keeps_finished_runs_and_resume_completes(tmp_path, how):
     """SIGINT to `orbatt sweep` (as a terminal's Ctrl-C: the whole process group) stops it
-    with exit status 130, the finished rows kept; the rerun runs exactly the rest."""
+    with exit status 130, SIGTERM to the sweep process alone (as a service manager or a batch
+    system's kill) with 143; the finished rows are kept, no worker process is left behind,
+    and the rerun runs exactly the rest."""
     p = tmp_path / "long.toml"
     n = 6
     p.write_text('scenario = "paper_guidance_only"\nsamples = 6\nseed = 2\n'
@@ -363,15 +366,30 @@ def test_ctrl_c_keeps_finished_runs_and_resume_completes(tmp_path):
             if proc.poll() is not None:
                 break
             time.sleep(0.1)
-        os.killpg(proc.pid, signal.SIGINT)
+        if how.startswith("SIGINT"):
+            os.killpg(proc.pid, signal.SIGINT)
+        else:
+            os.kill(proc.pid, signal.SIGTERM)
         _, err = proc.communicate(timeout=60)
+        left = ""
+        for _ in range(50):                          # no worker or nanny left in the process group
+            left = subprocess.run(["ps", "-o", "pid=,stat=,args=", "-g", str(proc.pid)], capture_output=True,
+                                  text=True).stdout.strip()
+            if not left:
+                break
+            time.sleep(0.1)
+        assert not left, left
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     kept = _rows(out)
-    assert proc.returncode == 130, err
-    assert "interrupted" in err and "Traceback" not in err, err
+    if how.startswith("SIGINT"):
+        assert proc.returncode == 130, err
+        assert "interrupted" in err and "Traceback" not in err, err
+    else:
+        assert proc.returncode == 143, err
+        assert "terminated (SIGTERM)" in err and "Traceback" not in err, err
     assert 1 <= len(kept) < n
     assert all(r["status"] == "ok" for r in kept)
     res = run_sweep(p, out, workers=1, progress=False, plot=False)
