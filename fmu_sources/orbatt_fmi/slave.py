@@ -1,5 +1,6 @@
 """Base class of the orbatt FMU slaves: ports from a table, units, errors."""
 import math
+import threading
 from operator import itemgetter
 from xml.etree.ElementTree import Element, SubElement
 
@@ -62,6 +63,19 @@ class UnitReal(Real):
         return node
 
 
+#: the PortSlave created last in each thread, for the FMU's life-cycle library to take
+#: (fmu_sources/native/lifecycle.c: its fast path calls this object's get_real, set_real and
+#: do_step directly; pythonfmu creates the object in the thread that calls fmi2Instantiate)
+_created = threading.local()
+
+
+def _claim():
+    """The PortSlave this thread created last (None if none), forgotten once taken."""
+    slave = getattr(_created, "slave", None)
+    _created.slave = None
+    return slave
+
+
 class PortSlave(Fmi2Slave):
     """An FMU slave whose variables come from a port table.
 
@@ -117,6 +131,7 @@ class PortSlave(Fmi2Slave):
                 self.register_variable(Boolean(p.name, start=p.start, **kw))
             else:
                 self.register_variable(UnitReal(p.name, unit=p.unit, start=p.start, **kw))
+        _created.slave = self
 
     # ------------------------------------------------------------ helpers
     def vec(self, name):

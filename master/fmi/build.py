@@ -15,6 +15,7 @@ import hashlib
 import logging
 import os
 import sys
+import sysconfig
 import zipfile
 from pathlib import Path
 
@@ -67,10 +68,19 @@ def _compile_lifecycle(source):
     if key in _compiled:
         return _compiled[key]
     headers = Path(fmpy.__file__).parent / "c-code"         # FMI 2.0 headers shipped with fmpy
+    flags = [f"-I{headers}", "-Wl,-z,nodelete"]
+    python_h = Path(sysconfig.get_paths()["include"])
+    if (python_h / "Python.h").is_file():
+        flags.append(f"-I{python_h}")                        # the fast path (stable ABI, 3.10+)
+    else:
+        flags.append("-DORBATT_NO_FAST_PATH")                # no Python headers: forward every call
+        logging.getLogger(__name__).warning(
+            "no Python.h in %s (Debian: apt-get install python3-dev): the FMUs' binary forwards "
+            "every call to pythonfmu (about 1 us more per FMI call)", python_h)
     with tempfile.TemporaryDirectory(prefix="orbatt_native_") as tmp:
         out = Path(tmp) / "lifecycle.so"
         compile_shared(Path(source), out, "the FMUs' native life-cycle library, built by orbatt build",
-                       flags=[f"-I{headers}", "-Wl,-z,nodelete"], libs=["-ldl", "-pthread"])
+                       flags=flags, libs=["-ldl", "-pthread"])
         _compiled[key] = out.read_bytes()
     return _compiled[key]
 
