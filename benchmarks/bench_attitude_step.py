@@ -12,6 +12,8 @@ The same step is timed five ways, in one process, on the same FMU instances:
   the six calls one by one from Python, each marked by the monitor's wrapper);
 * ``raw``     – the six C calls alone through :class:`master.fmi.fmu.FastCalls`
   with preallocated arrays (no master Python code around them, no monitor);
+* ``pythonfmu`` – ``master`` on a second pair of the same FMUs instantiated with
+  ``ORBATT_FMU_FAST_PATH=0`` (the life-cycle library forwards every call to pythonfmu);
 * ``slave``   – the six Python methods pythonfmu's C++ layer calls on the two
   slave objects (``get_real``, ``set_real``, ``do_step``), called directly;
 * ``core``    – ``CoreSystem.attitude.step(t, h)``: the same physics without FMI
@@ -164,13 +166,29 @@ def main(argv=None):
     sc = load_scenario(ROOT / "scenarios" / "paper_attitude_only.toml")
     h = sc.run.attitude_step_s
     fmi, core = open_system(sc, backend="fmi"), open_system(sc, backend="core")
+    # the same FMUs with the life-cycle library's fast path off (every call through pythonfmu)
+    os.environ["ORBATT_FMU_FAST_PATH"] = "0"
     try:
-        for loop in (fmi.attitude, core.attitude):
+        slow = open_system(sc, backend="fmi")
+    finally:
+        del os.environ["ORBATT_FMU_FAST_PATH"]
+    try:
+        for loop in (fmi.attitude, core.attitude, slow.attitude):
             loop.set_reference((0.2, -0.1, 0.3))
         runs = make_runners(fmi, core, h)
+        step, clock = slow.attitude.step, {"t": 0.0}
+
+        def pythonfmu(n):
+            t = clock["t"]
+            for _ in range(n):
+                step(t, h)
+                t += h
+            clock["t"] = t
+        runs["pythonfmu"] = pythonfmu
         res = best_of(runs, args.n, args.repeat)
     finally:
         fmi.close()
+        slow.close()
     m, r, s, c = res["master"], res["raw"], res["slave"], res["core"]
     x, p = res.get("native"), res["python"]
     print(f"attitude step, CPU time, {args.n} steps per run, best of {args.repeat}, "
@@ -179,13 +197,13 @@ def main(argv=None):
     print(f"master's exchange: {fmi.attitude.exchange}")
     print(f"FMI/core per step: {m / c:.2f}x;  FMI cost per step (master − core): {m - c:.1f} µs")
     print(f"{'way':<10}{'µs/step':>9}")
-    for name in ("master", "native", "python", "raw", "slave", "core"):
+    for name in ("master", "native", "python", "pythonfmu", "raw", "slave", "core"):
         if name in res:
             print(f"{name:<10}{res[name]:>9.1f}")
     print("breakdown of the FMI cost [µs/step]:")
     if x is not None:
         print(f"  master side (master − native)                  {m - x:7.1f}")
-        print(f"  C exchange + pythonfmu crossing (native − slave) {x - s:5.1f}   (6 calls, one ctypes call)")
+        print(f"  C exchange + crossing into the slaves (native − slave) {x - s:5.1f}   (6 calls, one ctypes call)")
     else:
         print(f"  master side (master − raw)                     {m - r:7.1f}")
         print(f"  ctypes + pythonfmu C++ crossing (raw − slave)  {r - s:7.1f}   (6 calls)")
@@ -196,6 +214,9 @@ def main(argv=None):
           f"ctypes + crossing (raw − slave) {r - s:.1f}, slave adapter {s - c:.1f}")
     if x is not None:
         print(f"  the native exchange saves {p - m:.1f} µs per step (the master's step {p / m:.2f}x faster)")
+    q = res["pythonfmu"]
+    print("the same step with the FMUs' fast path off (ORBATT_FMU_FAST_PATH=0: every call through pythonfmu):")
+    print(f"  FMI cost (pythonfmu − core) {q - c:.1f} µs; the fast path saves {q - m:.1f} µs per step")
 
 if __name__ == "__main__":
     main()
