@@ -65,8 +65,9 @@ def _slave_object(model, instance):
     raise RuntimeError(f"no {model} slave object for instance {instance!r}")
 
 
-def make_runners(fmi, core, h):
-    """{name: run(n)} for the master, raw, slave and core ways of stepping the attitude loop."""
+def make_runners(fmi, core, h, others=None):
+    """{name: run(n)} for the master, raw, slave and core ways of stepping the attitude loop, and
+    for the attitude loops ``others`` ({name: loop}) stepped as the master's."""
     loop, cloop = fmi.attitude, core.attitude
     att, ctrl = loop.att, loop.ctrl
     clock = {"t": 0.0}
@@ -95,6 +96,8 @@ def make_runners(fmi, core, h):
                 raise RuntimeError("an FMI call failed")
         runs["native"] = stepping(native)
     runs["python"] = stepping(ploop.step)
+    for name, other in (others or {}).items():
+        runs[name] = stepping(other.step)
     core_run = stepping(cloop.step)
 
     # the raw calls: same value references as the links, one shared array per link
@@ -175,16 +178,7 @@ def main(argv=None):
     try:
         for loop in (fmi.attitude, core.attitude, slow.attitude):
             loop.set_reference((0.2, -0.1, 0.3))
-        runs = make_runners(fmi, core, h)
-        step, clock = slow.attitude.step, {"t": 0.0}
-
-        def pythonfmu(n):
-            t = clock["t"]
-            for _ in range(n):
-                step(t, h)
-                t += h
-            clock["t"] = t
-        runs["pythonfmu"] = pythonfmu
+        runs = make_runners(fmi, core, h, others={"pythonfmu": slow.attitude})
         res = best_of(runs, args.n, args.repeat)
     finally:
         fmi.close()
