@@ -28,9 +28,11 @@ from .errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED, EXIT_USAG
 
 def _cmd_build(args: argparse.Namespace) -> int:
     from .fmi.build import MODELS, build_all
+    from .fmi.build import compile_bytecode
     from .fmi.exchange import library
     build_all(models=args.models or MODELS, force=args.force)
     print(f"master's FMI exchange: {library()[1]}")
+    compile_bytecode()
     return 0
 
 
@@ -282,7 +284,8 @@ def _add_build(sub: "argparse._SubParsersAction[_Parser]") -> None:
     """The ``orbatt build`` sub-command."""
     b = sub.add_parser("build", help="build fmus/<Model>.fmu from fmu_sources/ (only what changed)",
                        description="Build the FMUs fmus/<Model>.fmu from fmu_sources/ with pythonfmu; "
-                                   "an FMU whose sources did not change is left as it is.")
+                                   "an FMU whose sources did not change is left as it is. Also compiles "
+                                   "the master's exchange library and the sources' bytecode.")
     b.add_argument("models", nargs="*", help="models to build (default: all)")
     b.add_argument("--force", action="store_true", help="rebuild even when up to date")
     b.set_defaults(func=_cmd_build)

@@ -56,6 +56,12 @@ def _wraps_linux_binary():
     return sys.platform.startswith("linux")
 
 
+def _python_headers():
+    """The folder of this Python's Python.h (the life-cycle library's fast path), or None."""
+    include = Path(sysconfig.get_paths()["include"])
+    return include if (include / "Python.h").is_file() else None
+
+
 def _compile_lifecycle(source):
     """Bytes of the life-cycle library compiled from ``source`` (cached per process).
 
@@ -69,14 +75,14 @@ def _compile_lifecycle(source):
         return _compiled[key]
     headers = Path(fmpy.__file__).parent / "c-code"         # FMI 2.0 headers shipped with fmpy
     flags = [f"-I{headers}", "-Wl,-z,nodelete"]
-    python_h = Path(sysconfig.get_paths()["include"])
-    if (python_h / "Python.h").is_file():
+    python_h = _python_headers()
+    if python_h:
         flags.append(f"-I{python_h}")                        # the fast path (stable ABI, 3.10+)
     else:
         flags.append("-DORBATT_NO_FAST_PATH")                # no Python headers: forward every call
         logging.getLogger(__name__).warning(
             "no Python.h in %s (Debian: apt-get install python3-dev): the FMUs' binary forwards "
-            "every call to pythonfmu (about 1 us more per FMI call)", python_h)
+            "every call to pythonfmu (about 1 us more per FMI call)", sysconfig.get_paths()["include"])
     with tempfile.TemporaryDirectory(prefix="orbatt_native_") as tmp:
         out = Path(tmp) / "lifecycle.so"
         compile_shared(Path(source), out, "the FMUs' native life-cycle library, built by orbatt build",
@@ -107,6 +113,8 @@ def source_hash(model, sources=SOURCES):
     """SHA-256 over the slave script and every project file shipped with it."""
     import pythonfmu
     h = hashlib.sha256(f"pythonfmu {pythonfmu.__version__}\n".encode())
+    if _wraps_linux_binary():            # with or without the fast path (Python.h found or not)
+        h.update(b"fast path\n" if _python_headers() else b"no fast path\n")
     for f in _inputs(model, sources):
         h.update(f.name.encode())
         h.update(f.read_bytes())
@@ -149,6 +157,23 @@ def build_fmu(model, dest=FMU_DIR, sources=SOURCES, force=False):
         raise BuildError(f"building {model} from {script} failed: {type(exc).__name__}: {exc}") from exc
     stamp.write_text(digest + "\n")
     return Path(out), True
+
+
+def compile_bytecode():
+    """Compile the master's and the core's sources to bytecode once (True when all compiled).
+
+    A regular ``pip install`` does this; an editable install (the README's) leaves it to
+    the first import of each module, and where ``PYTHONDONTWRITEBYTECODE`` is set (some CI
+    sandboxes) every process (each run's supervised child, each test subprocess) compiles
+    them again: about 30 s of the test suite here. Not writable: nothing is compiled, and
+    imports compile in memory as before.
+    """
+    import compileall
+    ok = True
+    for folder in (ROOT / "master", SOURCES):
+        if folder.is_dir() and os.access(folder, os.W_OK):
+            ok = bool(compileall.compile_dir(str(folder), quiet=2)) and ok
+    return ok
 
 
 def build_all(dest=FMU_DIR, models=MODELS, force=False, report=print):
