@@ -35,6 +35,9 @@ def fmu_dir():
     return Path(os.environ.get("ORBATT_FMU_DIR", FMU_DIR))
 PROJECT_PACKAGES = ("orbatt_core", "orbatt_fmi")
 NATIVE_SOURCE = Path("native") / "lifecycle.c"      # under fmu_sources/
+#: under fmu_sources/: valgrind's suppression of the dynamic loader's false positive while numpy
+#: loads, shipped as documentation/valgrind-ld.supp in the FMUs that import numpy
+VALGRIND_SUPP = Path("native") / "valgrind-ld.supp"
 EXPORT_LIBRARY = "libpythonfmu-export.so"          # name lifecycle.c loads from its own folder
 _compiled: dict[str, bytes] = {}                   # {source SHA-256: library bytes}, per process
 
@@ -48,7 +51,15 @@ def _inputs(model, sources):
         files += sorted(p for p in (sources / pkg).rglob("*.py"))
     if _wraps_linux_binary():
         files.append(sources / NATIVE_SOURCE)
+        if _needs_numpy(model):
+            files.append(sources / VALGRIND_SUPP)
     return files
+
+
+def _needs_numpy(model):
+    """True for a registry model whose slave imports numpy (False for any other model)."""
+    spec = REGISTRY.get(model)
+    return bool(spec is not None and spec.needs_numpy)
 
 
 def _wraps_linux_binary():
@@ -91,9 +102,10 @@ def _compile_lifecycle(source):
     return _compiled[key]
 
 
-def _ship_lifecycle(fmu, model, library):
+def _ship_lifecycle(fmu, model, library, extra=None):
     """Rewrite ``fmu``: pythonfmu's ``binaries/linux64/<model>.so`` becomes
-    ``binaries/linux64/libpythonfmu-export.so`` and ``library`` takes its name."""
+    ``binaries/linux64/libpythonfmu-export.so`` and ``library`` takes its name; ``extra``
+    ({member name: bytes}) is added."""
     binary = f"binaries/linux64/{model}.so"
     tmp = fmu.with_name(fmu.name + ".tmp")
     with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
@@ -106,6 +118,8 @@ def _ship_lifecycle(fmu, model, library):
                 zout.writestr(f"binaries/linux64/{EXPORT_LIBRARY}", data)
                 data = library
             zout.writestr(info, data, compress_type=zipfile.ZIP_DEFLATED)
+        for name, data in (extra or {}).items():
+            zout.writestr(name, data, compress_type=zipfile.ZIP_DEFLATED)
     os.replace(tmp, fmu)
 
 
@@ -146,7 +160,9 @@ def build_fmu(model, dest=FMU_DIR, sources=SOURCES, force=False):
             out = FmuBuilder.build_FMU(script, dest=fmu, documentation_folder=doc,
                                        project_files=[Path(sources) / p for p in PROJECT_PACKAGES])
         if lifecycle is not None:
-            _ship_lifecycle(Path(out), model, lifecycle)
+            extra = ({"documentation/valgrind-ld.supp": (Path(sources) / VALGRIND_SUPP).read_bytes()}
+                     if _needs_numpy(model) else None)
+            _ship_lifecycle(Path(out), model, lifecycle, extra)
         docs_dir = ROOT / "docs" / "fmus"
         if docs_dir.parent.is_dir():
             docs_dir.mkdir(exist_ok=True)

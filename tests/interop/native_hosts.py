@@ -19,7 +19,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 TOOLS_ENV = "ORBATT_C_HOSTS"
 #: valgrind suppressions for a known false positive of the dynamic loader (see the file)
-SUPPRESSIONS = Path(__file__).with_name("valgrind-ld.supp")
+SUPPRESSIONS = Path(__file__).resolve().parents[2] / "fmu_sources" / "native" / "valgrind-ld.supp"   # shipped in the numpy FMUs
 
 
 def tools_dir():
@@ -66,7 +66,7 @@ def host_env(home):
     return {"PATH": "/usr/bin:/bin", "HOME": str(home), "LANG": "C.UTF-8", **embedded_python_env()}
 
 
-def run_valgrind(cmd, xml_file, env, cwd, timeout=600, suppress=True):
+def run_valgrind(cmd, xml_file, env, cwd, timeout=600, suppress=True, suppressions=None):
     """Run ``cmd`` under valgrind memcheck; (completed process, list of error dicts).
 
     Errors are invalid reads/writes/frees, uses of uninitialised values and the like; leaks
@@ -75,10 +75,11 @@ def run_valgrind(cmd, xml_file, env, cwd, timeout=600, suppress=True):
 
     Each error is ``{"kind", "what", "objs"}``: ``objs`` the objects of every frame of
     every stack of the error (where it happened, where the block was freed/allocated).
-    ``suppress`` False: without ``valgrind-ld.supp`` (to show what it hides).
+    ``suppress`` False: without ``valgrind-ld.supp`` (to show what it hides); ``suppressions``:
+    another copy of it (the one an FMU ships in ``documentation/``).
     """
     vg = require_valgrind()
-    supp = [f"--suppressions={SUPPRESSIONS}"] if suppress else []
+    supp = [f"--suppressions={suppressions or SUPPRESSIONS}"] if suppress else []
     full = [vg, "--tool=memcheck", "--leak-check=no", *supp, "--xml=yes",
             f"--xml-file={xml_file}", *map(str, cmd)]
     r = subprocess.run(full, env=env, cwd=cwd, capture_output=True, text=True, timeout=timeout)

@@ -130,8 +130,22 @@ def test_compliance_checker_matches_fmpy(model, fmu_paths, tmp_path):
 #: the numpy FMU whose checker run is made without valgrind-ld.supp: it serves both
 #: test_compliance_checker_under_valgrind_reports_no_error (every error but the loader's
 #: strncmp/is_dst read counts) and test_what_the_suppression_hides… (one valgrind run less; the
-#: other numpy FMUs' runs, with the suppression file, show that the file hides exactly those)
+#: other numpy FMUs' runs, each with the file the FMU itself ships, show that the file hides
+#: exactly those; test_fmusim_under_valgrind_reports_no_error runs this one with its own file).
+#: Whether the loader's read is reported depends on where ld.so's strings fall in the heap:
+#: WheelRigidBody shows it here, MRPFeedbackController (measured) does not.
 UNSUPPRESSED = "WheelRigidBody"
+
+
+def _shipped_suppressions(fmu, folder):
+    """The FMU's documentation/valgrind-ld.supp extracted into ``folder`` (None when it ships none)."""
+    import zipfile
+    with zipfile.ZipFile(fmu) as z:
+        if "documentation/valgrind-ld.supp" not in z.namelist():
+            return None
+        out = folder / "valgrind-ld.supp"
+        out.write_bytes(z.read("documentation/valgrind-ld.supp"))
+        return out
 
 
 @pytest.fixture(scope="module")
@@ -145,8 +159,9 @@ def checker_under_valgrind(fmu_paths, tmp_path_factory):
     def run(model):
         d = tmp_path_factory.mktemp(f"vg_{model}")
         h = CASES[model][2] if model in CASES else 1.0
+        supp = _shipped_suppressions(fmu_paths[model], d)
         return run_valgrind(_checker_cmd(exe, fmu_paths[model], d, h, VALGRIND_STEPS), d / "vg.xml",
-                            host_env(d), d, suppress=model != UNSUPPRESSED)
+                            host_env(d), d, suppress=model != UNSUPPRESSED, suppressions=supp)
     def run_all(_folder):
         with ThreadPoolExecutor(max_workers=2) as pool:
             return dict(zip(MODELS, pool.map(run, MODELS)))
@@ -186,13 +201,28 @@ def test_what_the_suppression_hides_is_the_loaders_and_comes_with_numpy_alone(ch
     assert {tuple(e["fns"][:3]) for e in errors} == {tuple(e["fns"][:3]) for e in control}
 
 
+def test_every_numpy_fmu_ships_the_suppression_file_and_only_they(fmu_paths, tmp_path):
+    """A user running a numpy FMU under valgrind finds the loader's suppression in the FMU
+    (documentation/valgrind-ld.supp, byte-identical to the tests'); the others ship none."""
+    from native_hosts import SUPPRESSIONS
+    from orbatt_core.interfaces import MODELS as REGISTRY
+    for model in MODELS:
+        shipped = _shipped_suppressions(fmu_paths[model], tmp_path)
+        if REGISTRY[model].needs_numpy:
+            assert shipped is not None and shipped.read_bytes() == SUPPRESSIONS.read_bytes(), model
+        else:
+            assert shipped is None, model
+
+
 def test_fmusim_under_valgrind_reports_no_error(fmu_paths, tmp_path):
     """One FMU that imports numpy (the four that do aborted the checker at exit before)."""
     exe = require_tool(FMUSIM)
     fmu = fmu_paths["WheelRigidBody"]
     cmd = [exe, "--interface-type", "cs", "--stop-time", "1", "--output-interval", "0.5",
            "--output-file", str(tmp_path / "fmusim.csv"), str(fmu)]
-    r, errors = run_valgrind(cmd, tmp_path / "vg.xml", host_env(tmp_path), tmp_path)
+    # with the suppression file the FMU itself ships, as its documentation tells a user
+    r, errors = run_valgrind(cmd, tmp_path / "vg.xml", host_env(tmp_path), tmp_path,
+                             suppressions=_shipped_suppressions(fmu, tmp_path))
     assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
     assert not errors, f"{len(errors)} memcheck error(s):\n{describe(errors)}"
 
