@@ -127,16 +127,6 @@ def test_compliance_checker_matches_fmpy(model, fmu_paths, tmp_path):
     _assert_matches(read_csv(tmp_path / "checker.csv"), ref, outputs, f"{CHECKER} {model}", rtol=0.0)
 
 
-#: the numpy FMU whose checker run is made without valgrind-ld.supp: it serves both
-#: test_compliance_checker_under_valgrind_reports_no_error (every error but the loader's
-#: strncmp/is_dst read counts) and test_what_the_suppression_hides… (one valgrind run less; the
-#: other numpy FMUs' runs, each with the file the FMU itself ships, show that the file hides
-#: exactly those; test_fmusim_under_valgrind_reports_no_error runs this one with its own file).
-#: Whether the loader's read is reported depends on where ld.so's strings fall in the heap:
-#: WheelRigidBody shows it here, MRPFeedbackController (measured) does not.
-UNSUPPRESSED = "WheelRigidBody"
-
-
 def _shipped_suppressions(fmu, folder):
     """The FMU's documentation/valgrind-ld.supp extracted into ``folder`` (None when it ships none)."""
     import zipfile
@@ -151,8 +141,8 @@ def _shipped_suppressions(fmu, folder):
 @pytest.fixture(scope="module")
 def checker_under_valgrind(fmu_paths, tmp_path_factory):
     """{model: (completed process, memcheck errors)} of the checker under valgrind, every FMU
-    of the registry, two runs at a time (valgrind is slow and single-threaded); the run of
-    UNSUPPRESSED is made without valgrind-ld.supp."""
+    of the registry, two runs at a time (valgrind is slow and single-threaded); a numpy FMU
+    with the suppression file it ships (documentation/valgrind-ld.supp), as a user runs it."""
     from concurrent.futures import ThreadPoolExecutor
     exe = require_tool(CHECKER)
 
@@ -161,7 +151,7 @@ def checker_under_valgrind(fmu_paths, tmp_path_factory):
         h = CASES[model][2] if model in CASES else 1.0
         supp = _shipped_suppressions(fmu_paths[model], d)
         return run_valgrind(_checker_cmd(exe, fmu_paths[model], d, h, VALGRIND_STEPS), d / "vg.xml",
-                            host_env(d), d, suppress=model != UNSUPPRESSED, suppressions=supp)
+                            host_env(d), d, suppressions=supp)
     def run_all(_folder):
         with ThreadPoolExecutor(max_workers=2) as pool:
             return dict(zip(MODELS, pool.map(run, MODELS)))
@@ -172,9 +162,6 @@ def checker_under_valgrind(fmu_paths, tmp_path_factory):
 @pytest.mark.parametrize("model", MODELS)
 def test_compliance_checker_under_valgrind_reports_no_error(model, checker_under_valgrind):
     r, errors = checker_under_valgrind[model]
-    if model == UNSUPPRESSED:
-        # made without the suppression file: what it would hide (the loader's read) is not counted
-        errors = [e for e in errors if not _is_loader_strncmp(e)]
     assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
     assert _checker_counts(r.stdout + r.stderr) == (0, 0, 0), r.stdout[-2000:]
     assert not errors, f"{len(errors)} memcheck error(s) with {model}:\n{describe(errors)}"
@@ -185,13 +172,13 @@ def _is_loader_strncmp(error):
     return "strncmp" in error["fns"] and "is_dst" in error["fns"] and not ours(error)
 
 
-@pytest.mark.xdist_group("checker_under_valgrind")
-def test_what_the_suppression_hides_is_the_loaders_and_comes_with_numpy_alone(checker_under_valgrind, tmp_path):
-    """Without valgrind-ld.supp the checker on a numpy FMU (UNSUPPRESSED's run of the fixture)
-    reports only the dynamic loader's strncmp/is_dst reads (no frame in an FMU binary), and a
-    bare ``python -c "import numpy"``, with no FMU and no orbatt, reports the same: the
-    suppression hides nothing of ours."""
-    r, errors = checker_under_valgrind[UNSUPPRESSED]
+def test_what_the_suppression_hides_is_the_loaders_and_comes_with_numpy_alone(fmu_paths, tmp_path):
+    """Without valgrind-ld.supp the checker on a numpy FMU reports only the dynamic loader's
+    strncmp/is_dst reads (no frame in an FMU binary), and a bare ``python -c "import numpy"``,
+    with no FMU and no orbatt, reports the same: the suppression hides nothing of ours."""
+    exe = require_tool(CHECKER)
+    r, errors = run_valgrind(_checker_cmd(exe, fmu_paths["WheelRigidBody"], tmp_path, 1.0, VALGRIND_STEPS),
+                             tmp_path / "vg.xml", host_env(tmp_path), tmp_path, suppress=False)
     assert r.returncode == 0, r.stderr[-2000:]
     assert errors and all(_is_loader_strncmp(e) for e in errors), describe(errors)
     env = host_env(tmp_path)
