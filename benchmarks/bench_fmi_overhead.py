@@ -48,21 +48,11 @@ WHEEL_IS = (0.005, 0.005, 0.005)
 EYE = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 
 
+from bench_attitude_step import best_of  # noqa: E402  (one timing loop for the benchmarks)
+
+
 def vec(name):
     return [f"{name}[{k}]" for k in (1, 2, 3)]
-
-
-def best_of(runs, n, repeat):
-    """{name: best mean CPU time per call [µs]}: ``repeat`` rounds running every way n times in turn."""
-    for fn in runs.values():
-        fn(200)                              # warm-up
-    best = dict.fromkeys(runs, math.inf)
-    for _ in range(repeat):
-        for name, fn in runs.items():
-            t0 = time.process_time()
-            fn(n)
-            best[name] = min(best[name], (time.process_time() - t0) / n)
-    return {name: b * 1e6 for name, b in best.items()}
 
 
 class Bench:

@@ -191,6 +191,7 @@ typedef struct {
     PyObject *slave;                    /* the slave object, or NULL: every call is forwarded */
     PyObject *queue;                    /* its log queue (pythonfmu drains it after each call) */
     PyObject *s_get, *s_set, *s_step;   /* method names */
+    PyObject *m_get, *m_set, *m_step;   /* the slave's bound methods (looked up once, not per call) */
     struct { size_t n; fmi2ValueReference vr[KEY_VRS]; PyObject *key; } keys[KEYS];
     int nkeys;
     fmi2Real last_ok;                   /* fmi2LastSuccessfulTime of the fast fmi2DoStep */
@@ -209,11 +210,21 @@ typedef struct {
  * pythonfmu's C++ layer makes, per call, a new Python list of the value references (and
  * of the values), looks the method up by its name, and builds four strings to look at the
  * log queue: about 1 us per call. Here the same methods of the same slave object are
- * called with a cached tuple of value references and interned names. When the slave
+ * called through bound methods looked up once, with a cached tuple of value references. When the slave
  * logged something, one empty forwarded call (fmi2GetInteger of no variable) makes
  * pythonfmu drain the queue through the host's logger exactly as it always does. A Python
  * exception (an orbatt slave never lets one out) is logged as an error with its text.
  */
+/* Forget the slave object and its bound methods (under the GIL). */
+static void drop_slave(orbatt_component *oc)
+{
+    Py_CLEAR(oc->slave);
+    Py_CLEAR(oc->queue);
+    Py_CLEAR(oc->m_get);
+    Py_CLEAR(oc->m_set);
+    Py_CLEAR(oc->m_step);
+}
+
 static void claim_slave(orbatt_component *oc)
 {
     PyObject *mod = PyImport_ImportModule("orbatt_fmi.slave");
@@ -231,10 +242,23 @@ static void claim_slave(orbatt_component *oc)
         PyErr_Clear();
         return;
     }
-    Py_XDECREF(oc->slave);
-    Py_XDECREF(oc->queue);
+    PyObject *m_get = PyObject_GetAttr(slave, oc->s_get), *m_set = PyObject_GetAttr(slave, oc->s_set),
+             *m_step = PyObject_GetAttr(slave, oc->s_step);
+    if (!m_get || !m_set || !m_step) {
+        Py_XDECREF(m_get);
+        Py_XDECREF(m_set);
+        Py_XDECREF(m_step);
+        Py_DECREF(queue);
+        Py_DECREF(slave);
+        PyErr_Clear();
+        return;
+    }
+    drop_slave(oc);
     oc->slave = slave;
     oc->queue = queue;
+    oc->m_get = m_get;
+    oc->m_set = m_set;
+    oc->m_step = m_step;
 }
 
 static void fast_setup(orbatt_component *oc, fmi2String name, const fmi2CallbackFunctions *cb)
@@ -255,8 +279,7 @@ static void fast_release(orbatt_component *oc)
 {
     if (Py_IsInitialized()) {
         PyGILState_STATE g = PyGILState_Ensure();
-        Py_XDECREF(oc->slave);
-        Py_XDECREF(oc->queue);
+        drop_slave(oc);
         Py_XDECREF(oc->s_get);
         Py_XDECREF(oc->s_set);
         Py_XDECREF(oc->s_step);
@@ -327,7 +350,7 @@ static fmi2Status fast_get_real(orbatt_component *oc, const fmi2ValueReference v
     fmi2Status st = fmi2OK;
     PyGILState_STATE g = PyGILState_Ensure();
     PyObject *key = vr_key(oc, vr, n);
-    PyObject *res = key ? PyObject_CallMethodObjArgs(oc->slave, oc->s_get, key, NULL) : NULL;
+    PyObject *res = key ? PyObject_CallFunctionObjArgs(oc->m_get, key, NULL) : NULL;
     if (!res) {
         st = fast_error(oc, "fmi2GetReal");
     } else {
@@ -361,7 +384,7 @@ static fmi2Status fast_set_real(orbatt_component *oc, const fmi2ValueReference v
             Py_CLEAR(values);
         }
     }
-    PyObject *res = values ? PyObject_CallMethodObjArgs(oc->slave, oc->s_set, key, values, NULL) : NULL;
+    PyObject *res = values ? PyObject_CallFunctionObjArgs(oc->m_set, key, values, NULL) : NULL;
     Py_XDECREF(values);
     if (!res)
         st = fast_error(oc, "fmi2SetReal");
@@ -378,7 +401,7 @@ static fmi2Status fast_do_step(orbatt_component *oc, fmi2Real t, fmi2Real h)
     fmi2Status st;
     PyGILState_STATE g = PyGILState_Ensure();
     PyObject *pt = PyFloat_FromDouble(t), *ph = PyFloat_FromDouble(h);
-    PyObject *res = pt && ph ? PyObject_CallMethodObjArgs(oc->slave, oc->s_step, pt, ph, NULL) : NULL;
+    PyObject *res = pt && ph ? PyObject_CallFunctionObjArgs(oc->m_step, pt, ph, NULL) : NULL;
     Py_XDECREF(pt);
     Py_XDECREF(ph);
     if (!res) {
@@ -519,8 +542,7 @@ FMI2_Export fmi2Status fmi2Reset(fmi2Component c)
     fmi2Status st = p_fmi2Reset(oc->inner);
     if (oc->slave) {                    /* pythonfmu made a new slave object: take it instead */
         PyGILState_STATE g = PyGILState_Ensure();
-        Py_CLEAR(oc->slave);
-        Py_CLEAR(oc->queue);
+        drop_slave(oc);
         claim_slave(oc);
         PyGILState_Release(g);
         oc->have_last_ok = 0;
