@@ -57,7 +57,9 @@ def slew_time_estimate(angle: float, i_max: float, torque_max: float) -> float:
 def rate_error(sigma_err: VecLike, omega: VecLike, omega_ref: VecLike) -> Vec3:
     """[rad/s] δω = ω − [BR] ω_R/N (ω_R given in R)."""
     if omega_ref[0] == 0.0 and omega_ref[1] == 0.0 and omega_ref[2] == 0.0:
-        return omega if type(omega) is tuple else tuple(omega)
+        if type(omega) is tuple:
+            return omega
+        return (omega[0], omega[1], omega[2])
     wr = matvec(mrp_to_dcm(sigma_err), omega_ref)
     return (omega[0] - wr[0], omega[1] - wr[1], omega[2] - wr[2])
 
