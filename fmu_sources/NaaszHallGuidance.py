@@ -30,6 +30,7 @@ class NaaszHallGuidance(PortSlave):
                          k_n=self.k_n, offsets=self.offsets, accel_max=self.accel_max)
         self.put("accel_cmd", out.accel_n)
         self.put("accel_rsw", out.accel_rsw)
-        self.put("accel_norm", float((out.accel_rsw ** 2).sum() ** 0.5))
+        u0, u1, u2 = out.accel_rsw
+        self.put("accel_norm", (u0 * u0 + u1 * u1 + u2 * u2) ** 0.5)    # [m/s2] |u|
         for name, value in zip(_ERRORS, out.errors):
             self.put(name, value)

@@ -1,12 +1,16 @@
 """Pure physics core of orbatt (no FMI imports).
 
 Everything numeric in the project lives here as plain functions on floats and
-NumPy arrays: Kepler f and g, element conversions, the Gauss variational
-equations and the Naasz–Hall guidance law, MRP algebra, wheel rigid-body
-dynamics, the Lyapunov attitude controller and the bang-bang slew estimate.
+tuples: Kepler f and g, element conversions, the Gauss variational equations
+and the Naasz–Hall guidance law, MRP algebra, wheel rigid-body dynamics (with
+the 3×3 linear algebra of ``linalg3``), the Lyapunov attitude controller and the
+bang-bang slew estimate.
 
 The package is shipped inside every FMU (as a pythonfmu project folder) and is
-imported directly by the master, the tests and the benchmarks.
+imported directly by the master, the tests and the benchmarks. What the FMUs
+ship uses only the standard library, so that an FMU runs in any CPython 3 with
+nothing installed; the modules of :data:`MASTER_ONLY` (NumPy, for the master)
+are left out of the FMUs.
 
 References
 ----------
@@ -27,6 +31,10 @@ from .errors import (
 )
 
 __version__ = "0.1.0"
+
+#: Modules of this package that use NumPy and only the master imports; ``orbatt build``
+#: leaves them out of the FMUs (every other module uses only the standard library).
+MASTER_ONLY = ("frames",)
 
 __all__ = [
     "CoreError",

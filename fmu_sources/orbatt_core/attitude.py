@@ -11,13 +11,15 @@ I_s the wheels' axial inertias (kg·m²), A (3×N, here 3×3) has wheel j's spin
 axis in B as column j; h_B (N·m·s, in B) is the system angular momentum,
 h_a (N·m·s) the wheels' axial momenta, g_a (N·m) the wheel motor torques and
 g_e (N·m, in B) the external torque.
+
+Standard library only (the FMUs import this module): the set-up's 3×3 inverse, eigenvalues
+and condition numbers are :mod:`orbatt_core.linalg3`'s.
 """
 import math
 from typing import NamedTuple, Optional
 
-import numpy as np
-
 from .errors import NonFiniteError, SingularMatrixError
+from .linalg3 import cond3, inverse3, sym_cond3, sym_eigvals3
 from .mrp import mrp_rate, mrp_to_dcm
 from .vec import Mat3, MatLike, Vec3, VecLike, all_finite, as_matrix3, as_vec3, cross, dot, matTvec, matvec
 
@@ -39,19 +41,43 @@ class WheelBody(NamedTuple):
     i_max: float          # [kg m^2] largest principal inertia of I
 
 
-def _inverse(m: MatLike, what: str) -> Mat3:
-    m = np.asarray(m, dtype=float)
-    if not np.all(np.isfinite(m)):
+def _inverse(m: Mat3, what: str) -> Mat3:
+    """M⁻¹ of a finite 3×3 matrix whose 2-norm condition number is below :data:`COND_MAX`.
+
+    κ₂(M) by :func:`~orbatt_core.linalg3.cond3` (σ_max(M)·σ_max(M⁻¹), as
+    ``numpy.linalg.cond``), M⁻¹ by LU with partial pivoting
+    (:func:`~orbatt_core.linalg3.inverse3`).
+
+    Raises
+    ------
+    NonFiniteError
+        When an entry is not finite.
+    SingularMatrixError
+        When κ₂(M) is not below :data:`COND_MAX` (the message gives it).
+    """
+    if not (all_finite(m[0]) and all_finite(m[1]) and all_finite(m[2])):
         raise NonFiniteError(f"{what} has non-finite entries")
-    c = np.linalg.cond(m)
+    c = cond3(m)
     if not c < COND_MAX:
         raise SingularMatrixError(f"{what} is singular (condition number {c:.3g})")
-    return as_matrix3(np.linalg.inv(m))
+    return inverse3(m)
+
+
+def _is_symmetric(m: Mat3, rtol: float = 1e-12, atol: float = 1e-15) -> bool:
+    """|m_ij − m_ji| ≤ atol + rtol·|m_ji| for every entry (``numpy.allclose(M, Mᵀ, rtol, atol)``)."""
+    return all(abs(m[i][j] - m[j][i]) <= atol + rtol * abs(m[j][i]) for i in range(3) for j in range(3))
 
 
 def make_wheel_body(inertia: MatLike, wheel_inertia: VecLike, axis: MatLike,
                     need_axis_inverse: bool = False) -> WheelBody:
-    """Check mass properties and precompute J, J⁻¹ (and A⁻¹).
+    """Check mass properties and precompute J, J⁻¹ (and A⁻¹), paper eqs. (19)–(21).
+
+    J = I − A I_s Aᵀ, entry (i, j) = I_ij − Σₖ A_ik I_s,k A_jk (summed k = 0, 1, 2). The
+    positive-definiteness checks use the eigenvalues of I and of ½(J + Jᵀ) (cyclic Jacobi,
+    :func:`~orbatt_core.linalg3.sym_eigvals3`); J's condition number is λ_max/λ_min of
+    those eigenvalues, A's (a general matrix) σ_max(A)·σ_max(A⁻¹)
+    (:func:`~orbatt_core.linalg3.cond3`); the inverses are LU with partial pivoting.
+    Standard library only: this runs inside the attitude and controller FMUs.
 
     Parameters
     ----------
@@ -68,30 +94,52 @@ def make_wheel_body(inertia: MatLike, wheel_inertia: VecLike, axis: MatLike,
     Returns
     -------
     WheelBody
-        With ``Ainv`` None unless ``need_axis_inverse``.
+        With ``Ainv`` None unless ``need_axis_inverse``; ``i_max`` [kg m^2] the largest
+        eigenvalue of I.
     """
-    I = np.asarray(inertia, dtype=float).reshape(3, 3)
-    Is = np.asarray(wheel_inertia, dtype=float).reshape(3)
-    A = np.asarray(axis, dtype=float).reshape(3, 3)
-    if not (np.all(np.isfinite(I)) and np.all(np.isfinite(Is)) and np.all(np.isfinite(A))):
+    I = _matrix3(inertia, "inertia")
+    Is = _vector3(wheel_inertia, "wheel_inertia")
+    A = _matrix3(axis, "wheel_axis")
+    if not (all_finite(I[0] + I[1] + I[2]) and all_finite(Is) and all_finite(A[0] + A[1] + A[2])):
         raise NonFiniteError("inertia, wheel_inertia or wheel_axis has non-finite entries")
-    if np.any(Is <= 0.0):
-        raise SingularMatrixError(f"wheel_inertia must be > 0 kg·m² on every wheel, got {Is.tolist()}")
-    if not np.allclose(I, I.T, rtol=1e-12, atol=1e-15):
+    if any(x <= 0.0 for x in Is):
+        raise SingularMatrixError(f"wheel_inertia must be > 0 kg·m² on every wheel, got {list(Is)}")
+    if not _is_symmetric(I):
         raise SingularMatrixError("inertia matrix is not symmetric")
-    J = I - A @ np.diag(Is) @ A.T
-    eig_I = np.linalg.eigvalsh(I)
-    eig_J = np.linalg.eigvalsh(0.5 * (J + J.T))
-    if eig_I.min() <= 0.0:
+    # (A I_s)_ik = A_ik I_s,k, then ((A I_s) Aᵀ)_ij summed over k in order (NumPy's A @ diag(Is) @ A.T)
+    AIs = tuple((A[i][0] * Is[0], A[i][1] * Is[1], A[i][2] * Is[2]) for i in range(3))
+
+    def j_row(i: int) -> Vec3:
+        r, s = I[i], AIs[i]
+        return (r[0] - (s[0] * A[0][0] + s[1] * A[0][1] + s[2] * A[0][2]),
+                r[1] - (s[0] * A[1][0] + s[1] * A[1][1] + s[2] * A[1][2]),
+                r[2] - (s[0] * A[2][0] + s[1] * A[2][1] + s[2] * A[2][2]))
+    J = (j_row(0), j_row(1), j_row(2))
+    eig_I = sym_eigvals3(I)
+    eig_J = sym_eigvals3(J)                 # of ½(J + Jᵀ)
+    if eig_I[0] <= 0.0:
         raise SingularMatrixError(
-            f"inertia matrix is not positive definite (eigenvalues {eig_I.tolist()})")
-    if eig_J.min() <= 0.0 or eig_J.max() / eig_J.min() > COND_MAX:
+            f"inertia matrix is not positive definite (eigenvalues {list(eig_I)})")
+    if eig_J[0] <= 0.0 or sym_cond3(eig_J) > COND_MAX:
         raise SingularMatrixError(
-            f"J = I − A I_s Aᵀ is singular or not positive definite (eigenvalues {eig_J.tolist()})")
+            f"J = I − A I_s Aᵀ is singular or not positive definite (eigenvalues {list(eig_J)})")
     Jinv = _inverse(J, "J = I − A I_s Aᵀ")
     Ainv = _inverse(A, "wheel_axis matrix A") if need_axis_inverse else None
-    return WheelBody(as_matrix3(I), as_vec3(Is), as_matrix3(A), as_matrix3(J),
-                     Jinv, Ainv, float(eig_I.max()))
+    return WheelBody(I, Is, A, J, Jinv, Ainv, eig_I[2])
+
+
+def _vector3(v: VecLike, what: str) -> Vec3:
+    """A 3-vector as three floats (NumPy's ``reshape(3)``: a flat sequence of exactly 3)."""
+    if len(v) != 3:
+        raise ValueError(f"{what} must have 3 entries, got {len(v)}")
+    return as_vec3(v)
+
+
+def _matrix3(m: MatLike, what: str) -> Mat3:
+    """A 3×3 matrix (three rows of three) as row tuples of floats."""
+    if len(m) != 3 or any(len(row) != 3 for row in m):
+        raise ValueError(f"{what} must be 3×3, got {[len(row) for row in m]} entries per row")
+    return as_matrix3(m)
 
 
 def body_rate(body: WheelBody, h_b: VecLike, h_a: VecLike) -> Vec3:

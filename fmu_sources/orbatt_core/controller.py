@@ -19,7 +19,7 @@ from .errors import NonFiniteError, SingularMatrixError
 from .mrp import mrp_to_dcm, principal_angle, relative_mrp
 from .vec import Mat3, Vec3, VecLike, all_finite, dot, matvec
 
-if TYPE_CHECKING:                      # annotations only: attitude imports NumPy
+if TYPE_CHECKING:                      # annotations only
     from .attitude import WheelBody
 
 

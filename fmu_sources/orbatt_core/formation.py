@@ -53,7 +53,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, NamedTuple, Sequence
 
-if TYPE_CHECKING:                      # annotations only: elements imports NumPy
+if TYPE_CHECKING:                      # annotations only
     from .elements import Elements
 
 #: Names of the guidance's offsets, in the order of SPEC §2.2.

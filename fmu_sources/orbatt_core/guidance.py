@@ -11,11 +11,11 @@ G has 1/e and 1/sin i terms and ω, Ω are undefined for circular or
 equatorial orbits; this form of the law is used only for
 ``e >= E_MIN`` and ``sin i >= SIN_I_MIN`` (both for the chaser and the desired
 orbit). Outside that range :class:`GuidanceSingularityError` is raised.
+
+Standard library only (the guidance FMU imports this module): vectors are tuples of floats.
 """
 import math
-from typing import NamedTuple, Optional, Sequence, Union
-
-import numpy as np
+from typing import NamedTuple, Optional, Sequence
 
 from .elements import Elements, rv2coe, wrap_pi
 from .errors import GuidanceSingularityError
@@ -41,9 +41,9 @@ class Gains(NamedTuple):
     k_argp: float
     k_n: float
 
-    def diag(self) -> np.ndarray:
-        """Diagonal of K as an array of 5 floats."""
-        return np.array([self.k_a, self.k_e, self.k_i, self.k_raan, self.k_argp])
+    def diag(self) -> tuple[float, float, float, float, float]:
+        """Diagonal of K, (k_a, k_e, k_i, k_raan, k_argp), units as in the class docstring."""
+        return (self.k_a, self.k_e, self.k_i, self.k_raan, self.k_argp)
 
 
 def check_validity(el: Elements, who: str) -> None:
@@ -59,7 +59,7 @@ def check_validity(el: Elements, who: str) -> None:
 
 
 def _rsw_rows(r: VecLike, v: VecLike) -> Mat3:
-    """Rows r̂, θ̂, ĥ of the O frame (plain floats; see elements.rsw_basis)."""
+    """Rows r̂, θ̂, ĥ of the O frame (plain floats; the master's NumPy version is frames.rsw_basis)."""
     rn = norm(r)
     rhat = (r[0] / rn, r[1] / rn, r[2] / rn)
     h = cross(r, v)
@@ -87,7 +87,7 @@ def _gauss_rows(el: Elements, mu: float) -> tuple[Vec3, Vec3, Vec3, Vec3, Vec3]:
     )
 
 
-def gauss_matrix(el: Elements, mu: float) -> np.ndarray:
+def gauss_matrix(el: Elements, mu: float) -> tuple[Vec3, Vec3, Vec3, Vec3, Vec3]:
     """Gauss variational matrix G (5×3) for (a, e, i, Ω, ω), paper eq. (3).
 
     d[a, e, i, Ω, ω]/dt = G u with u = [u_r, u_θ, u_h] (m/s²) in the
@@ -102,10 +102,10 @@ def gauss_matrix(el: Elements, mu: float) -> np.ndarray:
 
     Returns
     -------
-    numpy.ndarray, shape (5, 3)
+    tuple of 5 rows of 3 float
         Rows in units of m/(m/s²)/s = s (a row), s/m (e row), s/m (i, Ω, ω rows).
     """
-    return np.array(_gauss_rows(el, mu))
+    return _gauss_rows(el, mu)
 
 
 def auto_gains(el_des: Elements, mu: float, t_thrust: float, k_n: float) -> Gains:
@@ -194,12 +194,13 @@ class GuidanceOutput(NamedTuple):
     accel_n : [m/s²] the same command in frame N
     errors : (err_a [m], err_e, err_i, err_raan, err_argp, err_theta [rad]),
         chaser minus desired, angles wrapped to (−π, π]
-    eta : the five-element error η used by the law (a error against ã)
+    eta : the five-element error η used by the law (a error against ã):
+        (m, -, rad, rad, rad)
     """
-    accel_rsw: np.ndarray
-    accel_n: np.ndarray
+    accel_rsw: Vec3
+    accel_n: Vec3
     errors: tuple[float, float, float, float, float, float]
-    eta: np.ndarray
+    eta: tuple[float, float, float, float, float]
 
 
 def naasz_hall(chaser_r: VecLike, chaser_v: VecLike, target_r: VecLike, target_v: VecLike, mu: float,
@@ -245,19 +246,24 @@ def naasz_hall(chaser_r: VecLike, chaser_v: VecLike, target_r: VecLike, target_v
     G = _gauss_rows(el_c, mu)
     k = (gains.k_a, gains.k_e, gains.k_i, gains.k_raan, gains.k_argp)
     w = [k[j] * eta[j] for j in range(5)]
-    u = [-(G[0][c] * w[0] + G[1][c] * w[1] + G[2][c] * w[2] + G[3][c] * w[3] + G[4][c] * w[4])
-         for c in range(3)]
-    un = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+    u0, u1, u2 = (-(G[0][c] * w[0] + G[1][c] * w[1] + G[2][c] * w[2] + G[3][c] * w[3] + G[4][c] * w[4])
+                  for c in range(3))
+    un = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
     if accel_max > 0.0 and un > accel_max:
-        u = [x * (accel_max / un) for x in u]
+        u0, u1, u2 = u0 * (accel_max / un), u1 * (accel_max / un), u2 * (accel_max / un)
     O = _rsw_rows(chaser_r, chaser_v)
-    u_n = np.array([O[0][c] * u[0] + O[1][c] * u[1] + O[2][c] * u[2] for c in range(3)])
+    u_n = (O[0][0] * u0 + O[1][0] * u1 + O[2][0] * u2,
+           O[0][1] * u0 + O[1][1] * u1 + O[2][1] * u2,
+           O[0][2] * u0 + O[1][2] * u1 + O[2][2] * u2)
     errors = (el_c.a - el_d.a, el_c.e - el_d.e, el_c.i - el_d.i,
               wrap_pi(el_c.raan - el_d.raan), wrap_pi(el_c.argp - el_d.argp), -dtheta)
-    return GuidanceOutput(np.array(u), u_n, errors, np.array(eta))
+    return GuidanceOutput((u0, u1, u2), u_n, errors, eta)
 
 
-def lyapunov_value(eta: Union[Sequence[float], np.ndarray], gains: Gains) -> float:
-    """V = ½ ηᵀ K η of the guidance law (paper eq. 5)."""
-    e = np.asarray(eta, float)
-    return 0.5 * float(e @ (gains.diag() * e))
+def lyapunov_value(eta: Sequence[float], gains: Gains) -> float:
+    """V = ½ ηᵀ K η = ½ Σⱼ K_j η_j² of the guidance law (paper eq. 5), in m²/s³ (K of :class:`Gains`).
+
+    Summed over j = a, e, i, Ω, ω in that order, each term η_j (K_j η_j).
+    """
+    k = gains.diag()
+    return 0.5 * sum(float(eta[j]) * (k[j] * float(eta[j])) for j in range(5))

@@ -223,7 +223,6 @@ class ModelSpec:
     role : the role it fills (a key of :data:`ROLES`)
     ports : its port table, registered in this order (value reference = index)
     description : one paragraph, written into modelDescription.xml
-    needs_numpy : whether its code imports numpy (else the standard library only)
     paper : whether it is the paper's model for its role (the default)
     ranges : allowed ranges of its parameters by base name (``wheel_inertia`` covers
         ``wheel_inertia[1..3]``), checked by the FMU itself and by the scenario loader
@@ -234,7 +233,6 @@ class ModelSpec:
     role: str
     ports: tuple[Port, ...]
     description: str
-    needs_numpy: bool
     paper: bool = False
     ranges: Mapping[str, Range] = field(default_factory=dict)
     unit_columns: tuple[str, ...] = ()
@@ -247,7 +245,7 @@ _AXES = ("wheel_axis",)
 
 #: Every model of the project, in build order: the paper's four, the alternatives, the gate.
 MODELS = {m.name: m for m in (
-    ModelSpec("KeplerOrbit", "orbit", KEPLER_ORBIT, needs_numpy=False, paper=True, description=(
+    ModelSpec("KeplerOrbit", "orbit", KEPLER_ORBIT, paper=True, description=(
         "Two-body orbit of one spacecraft: exact Kepler arcs with Lagrange f and g "
         "functions in eccentric anomaly (Lennox 2003 eqs. 47-52); a held thrust "
         "acceleration is applied as two half impulses around the arc."), ranges=_MU,
@@ -258,7 +256,7 @@ MODELS = {m.name: m for m in (
         'ḟ = −√(μa) sin ΔE/(r r0), ġ = 1 − (a/r)(1 − cos ΔE); r = f r0 + g v0, v = ḟ r0 + ġ v0',
         'held accel over a step h: v += ½·accel·h, coast h, v += ½·accel·h',
               )),
-    ModelSpec("NaaszHallGuidance", "guidance", NAASZ_HALL_GUIDANCE, needs_numpy=True, paper=True, description=(
+    ModelSpec("NaaszHallGuidance", "guidance", NAASZ_HALL_GUIDANCE, paper=True, description=(
         "Naasz-Hall Lyapunov guidance on classical orbital elements with "
         "mean-motion phase control and automatic gains (Lennox 2003 eqs. 2-18). "
         "Outputs depend directly on the inputs."), ranges={
@@ -271,7 +269,7 @@ MODELS = {m.name: m for m in (
         'K_a = h²/(4a⁴(1+e)²)/t_t, K_e = h²/(4p²)/t_t, K_i, K_Ω, K_ω from Lennox eqs. 14–18',
         'valid for e ≥ 1e-4 and |sin i| ≥ 1e-3 (G has 1/e and 1/sin i terms)',
               )),
-    ModelSpec("WheelRigidBody", "attitude", WHEEL_RIGID_BODY, needs_numpy=True, paper=True, description=(
+    ModelSpec("WheelRigidBody", "attitude", WHEEL_RIGID_BODY, paper=True, description=(
         "Rigid spacecraft with three momentum wheels (Hall, Tsiotras & Shen; "
         "Lennox 2003 eqs. 19-27), MRP attitude with shadow-set switching, RK4."),
               ranges={**_WHEELS, "max_substep": positive("s")}, unit_columns=_AXES,
@@ -280,7 +278,7 @@ MODELS = {m.name: m for m in (
         'ḣ_B = h_B × ω + g_e, ḣ_a = g_a, σ̇ = ¼[(1−σ²)I₃ + 2[σ̃] + 2σσᵀ]ω',
         'ω_s = I_s⁻¹ h_a − Aᵀω; RK4 substeps ≤ max_substep, shadow set |σ| ≤ 1 after each',
               )),
-    ModelSpec("LyapunovMRPController", "controller", LYAPUNOV_MRP_CONTROLLER, needs_numpy=True, paper=True,
+    ModelSpec("LyapunovMRPController", "controller", LYAPUNOV_MRP_CONTROLLER, paper=True,
               description=(
                   "Lyapunov MRP attitude controller with wheel torques (Lennox 2003 "
                   "eqs. 35-46) and the bang-bang slew-time estimate (eqs. 29-34). "
@@ -293,7 +291,7 @@ MODELS = {m.name: m for m in (
         'V = ½δωᵀJδω + 2k1 ln(1 + δσᵀδσ), V̇ = −k2|δω|²',
         'slew_time = 2√(I_max Φ / torque_max), Φ = 4 atan|δσ|',
               )),
-    ModelSpec("CowellJ2Orbit", "orbit", COWELL_J2_ORBIT, needs_numpy=False, description=(
+    ModelSpec("CowellJ2Orbit", "orbit", COWELL_J2_ORBIT, description=(
         "Orbit of one spacecraft by Cowell's method: two-body gravity plus the J2 zonal "
         "harmonic (Vallado §8.6, §9.6), integrated with an adaptive Runge-Kutta-Fehlberg 7(8) "
         "pair; a held thrust acceleration is applied continuously over the step."), ranges={
@@ -302,7 +300,7 @@ MODELS = {m.name: m for m in (
         'r̈ = −μ r/|r|³ + a_J2(r) + accel, integrated with Runge–Kutta–Fehlberg 7(8)',
         'a_J2 = −(3/2) J2 μ R²/|r|⁵ [x(1 − 5z²/r²), y(1 − 5z²/r²), z(3 − 5z²/r²)]',
               )),
-    ModelSpec("MRPFeedbackController", "controller", MRP_FEEDBACK_CONTROLLER, needs_numpy=True, description=(
+    ModelSpec("MRPFeedbackController", "controller", MRP_FEEDBACK_CONTROLLER, description=(
         "MRP feedback (PD) attitude controller with gyroscopic compensation and reference-rate "
         "feed-forward (Schaub & Junkins, ch. 8), wheel torques g_a = -A^-1 L, and the bang-bang "
         "slew-time estimate (Lennox 2003 eq. 34). Outputs depend directly on the inputs."),
@@ -311,7 +309,7 @@ MODELS = {m.name: m for m in (
               equations=(
         'L = −K σ_B/R − P δω + ω × (Jω + A h_a) (Schaub & Junkins §8), g_a = −A⁻¹ L',
               )),
-    ModelSpec("ThrustGate", "gate", THRUST_GATE, needs_numpy=False, paper=True, description=(
+    ModelSpec("ThrustGate", "gate", THRUST_GATE, paper=True, description=(
         "Thrust gate of the fixed-step coupled algorithm: samples and holds the guidance command "
         "every sample_period, outputs the desired attitude (smallest rotation from the current "
         "attitude that points the thruster axis along the held command) and passes thrust along "

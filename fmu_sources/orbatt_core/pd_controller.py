@@ -51,7 +51,7 @@ from .controller import ControlOutput, axis_inverse, finish_control, rate_error
 from .mrp import relative_mrp
 from .vec import Vec3, VecLike, cross, matvec
 
-if TYPE_CHECKING:                      # annotations only: attitude imports NumPy
+if TYPE_CHECKING:                      # annotations only
     from .attitude import WheelBody
 
 

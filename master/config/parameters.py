@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Any, Sequence
 
-from orbatt_core.elements import coe2rv
+from orbatt_core.frames import coe2rv
 from orbatt_core.vec import Vec3, as_vec3
 
 if TYPE_CHECKING:

@@ -50,8 +50,7 @@ class CoreOrbits:
     def guidance(self) -> Vec3:
         out = naasz_hall(*self.chaser_rv, *self.target_rv, self.mu, self.gains, t_thrust=self.t_thrust,
                          k_n=self.k_n, offsets=self.offsets, accel_max=self.accel_max)
-        a = out.accel_n
-        return (float(a[0]), float(a[1]), float(a[2]))
+        return out.accel_n
 
 
 class CoreAttitudeLoop:

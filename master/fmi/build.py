@@ -1,8 +1,10 @@
 """Build the project's FMUs from ``fmu_sources/`` with pythonfmu.
 
 Each FMU ships its slave script plus the ``orbatt_core`` and ``orbatt_fmi``
-packages as pythonfmu project files. A build is skipped when a stamp next to
-the FMU records the same SHA-256 of all inputs.
+packages as pythonfmu project files, ``orbatt_core`` without the modules of
+``orbatt_core.MASTER_ONLY`` (the master's NumPy code): what an FMU ships uses
+only the standard library. A build is skipped when a stamp next to the FMU
+records the same SHA-256 of all inputs.
 
 On Linux the FMU's ``binaries/linux64/<Model>.so`` is then our life-cycle library
 (``fmu_sources/native/lifecycle.c``, compiled here with the system C compiler), which
@@ -19,6 +21,7 @@ import sysconfig
 import zipfile
 from pathlib import Path
 
+from orbatt_core import MASTER_ONLY
 from orbatt_core.interfaces import MODELS as REGISTRY
 
 from ..errors import BuildError
@@ -35,9 +38,6 @@ def fmu_dir():
     return Path(os.environ.get("ORBATT_FMU_DIR", FMU_DIR))
 PROJECT_PACKAGES = ("orbatt_core", "orbatt_fmi")
 NATIVE_SOURCE = Path("native") / "lifecycle.c"      # under fmu_sources/
-#: under fmu_sources/: valgrind's suppression of the dynamic loader's false positive while numpy
-#: loads, shipped as documentation/valgrind-ld.supp in the FMUs that import numpy
-VALGRIND_SUPP = Path("native") / "valgrind-ld.supp"
 EXPORT_LIBRARY = "libpythonfmu-export.so"          # name lifecycle.c loads from its own folder
 _compiled: dict[str, bytes] = {}                   # {source SHA-256: library bytes}, per process
 
@@ -45,21 +45,35 @@ _compiled: dict[str, bytes] = {}                   # {source SHA-256: library by
 MODELS = tuple(REGISTRY)
 
 
+def _shipped(pkg, path):
+    """True for a file of project package ``pkg`` that the FMUs ship (not a MASTER_ONLY module)."""
+    return not (pkg == "orbatt_core" and path.suffix == ".py" and path.stem in MASTER_ONLY
+                and path.parent.name == "orbatt_core")
+
+
+def _stage_packages(sources, tmp):
+    """The project packages as pythonfmu project folders: ``orbatt_core`` copied into ``tmp``
+    without its MASTER_ONLY modules (and without caches), ``orbatt_fmi`` as it is."""
+    import shutil
+    out = []
+    for pkg in PROJECT_PACKAGES:
+        src = Path(sources) / pkg
+        if pkg == "orbatt_core":
+            dst = Path(tmp) / pkg
+            shutil.copytree(src, dst, ignore=lambda folder, names: [
+                n for n in names if n == "__pycache__" or not _shipped(pkg, Path(folder) / n)])
+            src = dst
+        out.append(src)
+    return out
+
+
 def _inputs(model, sources):
     files = [sources / f"{model}.py", Path(__file__).parent / "fmu_docs.py"]
     for pkg in PROJECT_PACKAGES:
-        files += sorted(p for p in (sources / pkg).rglob("*.py"))
+        files += sorted(p for p in (sources / pkg).rglob("*.py") if _shipped(pkg, p))
     if _wraps_linux_binary():
         files.append(sources / NATIVE_SOURCE)
-        if _needs_numpy(model):
-            files.append(sources / VALGRIND_SUPP)
     return files
-
-
-def _needs_numpy(model):
-    """True for a registry model whose slave imports numpy (False for any other model)."""
-    spec = REGISTRY.get(model)
-    return bool(spec is not None and spec.needs_numpy)
 
 
 def _wraps_linux_binary():
@@ -155,14 +169,13 @@ def build_fmu(model, dest=FMU_DIR, sources=SOURCES, force=False):
     # compiled first: a missing compiler leaves no half-built FMU behind
     lifecycle = _compile_lifecycle(Path(sources) / NATIVE_SOURCE) if _wraps_linux_binary() else None
     try:
-        with tempfile.TemporaryDirectory(prefix="orbatt_doc_") as doc:
+        with tempfile.TemporaryDirectory(prefix="orbatt_doc_") as doc, \
+                tempfile.TemporaryDirectory(prefix="orbatt_pkg_") as pkgs:
             write_docs(model, doc)
             out = FmuBuilder.build_FMU(script, dest=fmu, documentation_folder=doc,
-                                       project_files=[Path(sources) / p for p in PROJECT_PACKAGES])
+                                       project_files=_stage_packages(sources, pkgs))
         if lifecycle is not None:
-            extra = ({"documentation/valgrind-ld.supp": (Path(sources) / VALGRIND_SUPP).read_bytes()}
-                     if _needs_numpy(model) else None)
-            _ship_lifecycle(Path(out), model, lifecycle, extra)
+            _ship_lifecycle(Path(out), model, lifecycle)
         docs_dir = ROOT / "docs" / "fmus"
         if docs_dir.parent.is_dir():
             docs_dir.mkdir(exist_ok=True)

@@ -18,8 +18,8 @@ REFERENCES = [
 
 
 def host_note(model):
-    need = "which must import numpy" if MODELS[model].needs_numpy else "(standard library only; no numpy needed)"
-    return f"This FMU is a pythonfmu FMU: it runs in the host's Python, {need}."
+    return ("This FMU is a pythonfmu FMU: it runs in the host's Python and needs nothing but its "
+            "standard library (no numpy, no other package).")
 
 
 def role_of(model):
@@ -32,14 +32,6 @@ def markdown(model):
              "| vr | name | causality | unit | start | description |", "|---|---|---|---|---|---|"]
     for vr, p in enumerate(PORTS[model]):
         lines.append(f"| {vr} | `{p.name}` | {p.causality} | {p.unit or '-'} | {p.start:.10g} | {p.description} |")
-    if MODELS[model].needs_numpy:
-        lines += ["", "## Under valgrind", "",
-                  "Loading numpy makes valgrind 3.19 (glibc 2.36) report `Invalid read of size 8 at strncmp "
-                  "... by is_dst (dl-load.c:216)`: the dynamic loader reading past a string while it expands "
-                  "`$ORIGIN` in the RPATH of numpy's bundled libraries, a known false positive that a bare "
-                  "`valgrind python -c \"import numpy\"` shows too; no frame of this FMU is in its stack. "
-                  "`documentation/valgrind-ld.supp` in this FMU suppresses exactly that one: "
-                  "`valgrind --suppressions=<unzipped FMU>/documentation/valgrind-ld.supp <host> ...`."]
     lines += ["", "## Equations", ""] + [f"- {e}" for e in MODELS[model].equations]
     lines += ["", "## References", ""] + [f"- {r}" for r in REFERENCES]
     return "\n".join(lines) + "\n"

@@ -79,13 +79,12 @@ def smoke_instantiate(fmu_path, python=None, timeout=120, env=None):
 
 
 def _python_needed(md):
-    """What the host's Python must bring for this FMU ("numpy", "only the standard library", ...),
-    from the registry for the project's models."""
+    """What the host's Python must bring for this FMU: only the standard library for the
+    project's models (the registry's), whatever its code imports for any other."""
     from orbatt_core.interfaces import MODELS
-    spec = MODELS.get(md.modelName)
-    if spec is None:
+    if md.modelName not in MODELS:
         return "what the FMU's code imports (e.g. numpy)"
-    return "numpy" if spec.needs_numpy else "only the standard library (no numpy)"
+    return "nothing but the standard library (no numpy needed)"
 
 
 def pythonfmu_warnings(fmu_path, python_check=True, env=None):

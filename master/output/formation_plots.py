@@ -23,7 +23,8 @@ from typing import TYPE_CHECKING, Any, Iterator, Optional, Sequence, Union
 
 import numpy as np
 
-from orbatt_core.elements import coe2rv, rsw_basis, rv2coe
+from orbatt_core.elements import rv2coe
+from orbatt_core.frames import coe2rv, rsw_basis
 from orbatt_core.guidance import desired_elements
 from orbatt_core.kepler import kepler_propagate, orbital_period
 

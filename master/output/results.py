@@ -19,7 +19,8 @@ from typing import IO, TYPE_CHECKING, Any, Literal, NoReturn, Optional, Sequence
 
 import numpy as np
 
-from orbatt_core.elements import coe2rv, relative_position_rsw, rsw_basis, rv2coe
+from orbatt_core.elements import rv2coe
+from orbatt_core.frames import coe2rv, relative_position_rsw, rsw_basis
 from orbatt_core.guidance import desired_elements
 from orbatt_core.kepler import semi_major_axis
 from orbatt_core.vec import VecLike

@@ -15,7 +15,8 @@ from reference import MU, TARGET_ELEMENTS as TARGET
 from orbatt_core import IntegrationError, NonEllipticOrbitError, NonFiniteError
 from orbatt_core import cowell
 from orbatt_core.constants import J2_EARTH, R_EARTH
-from orbatt_core.elements import coe2rv, rv2coe
+from orbatt_core.elements import rv2coe
+from orbatt_core.frames import coe2rv
 from orbatt_core.kepler import kepler_propagate
 
 pytestmark = pytest.mark.core

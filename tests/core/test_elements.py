@@ -1,11 +1,12 @@
-"""Element conversions (orbatt_core.elements) against Vallado and round trips."""
+"""Element conversions (orbatt_core.elements, orbatt_core.frames) against Vallado and round trips."""
 import math
 
 import numpy as np
 import pytest
 
 from reference import MU, ref_coe2rv
-from orbatt_core.elements import Elements, coe2rv, relative_position_rsw, rsw_basis, rv2coe, wrap_pi
+from orbatt_core.elements import Elements, rv2coe, wrap_pi
+from orbatt_core.frames import coe2rv, relative_position_rsw, rsw_basis
 from orbatt_core.errors import NonEllipticOrbitError, NonFiniteError
 
 pytestmark = pytest.mark.core

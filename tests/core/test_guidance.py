@@ -8,7 +8,8 @@ from scipy.optimize import minimize_scalar
 
 from reference import MU, TARGET_ELEMENTS, ref_coe2rv, ref_gains, ref_gauss, ref_guidance, ref_rv2coe
 from orbatt_core import guidance
-from orbatt_core.elements import Elements, coe2rv, rsw_basis, rv2coe
+from orbatt_core.elements import Elements, rv2coe
+from orbatt_core.frames import coe2rv, rsw_basis
 from orbatt_core.errors import GuidanceSingularityError
 from orbatt_core.guidance import Gains, auto_gains, gauss_matrix, naasz_hall
 from orbatt_core.kepler import kepler_propagate, propagate_with_accel
@@ -94,7 +95,7 @@ def test_gauss_matrix_is_the_derivative_of_the_elements(el):
             scale = np.max(np.abs(G[j]))
             if j > 0:
                 scale = max(scale, 0.01 * np.linalg.norm(r) / np.linalg.norm(np.cross(r, v)))
-            assert abs(fd[j] - G[j, k]) <= 1e-6 * scale, (j, k, fd[j], G[j, k])
+            assert abs(fd[j] - G[j][k]) <= 1e-6 * scale, (j, k, fd[j], G[j][k])
 
 
 def test_law_matches_independent_recomputation():
@@ -130,7 +131,7 @@ def test_law_matches_independent_recomputation():
 def test_zero_error_gives_zero_command():
     rt, vt = ref_coe2rv(*TARGET_ELEMENTS)
     out = naasz_hall(rt, vt, rt, vt, MU, t_thrust=T_T, k_n=0.05)
-    assert np.all(out.accel_n == 0.0) and np.all(np.array(out.errors) == 0.0)
+    assert np.all(np.array(out.accel_n) == 0.0) and np.all(np.array(out.errors) == 0.0)
 
 
 def test_phase_law_lagging_chaser_lowers_its_orbit():

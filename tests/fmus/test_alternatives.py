@@ -15,7 +15,8 @@ from scipy.integrate import solve_ivp
 from reference import MU, TARGET_ELEMENTS as TARGET
 from master.fmi.build import build_fmu
 from orbatt_core.constants import J2_EARTH, R_EARTH
-from orbatt_core.elements import coe2rv, rv2coe
+from orbatt_core.elements import rv2coe
+from orbatt_core.frames import coe2rv
 from orbatt_core.interfaces import DEFAULT_MODEL, MODELS, MODELS_BY_ROLE, PAPER_INERTIA, ROLES
 from orbatt_core.kepler import kepler_propagate
 

@@ -18,8 +18,6 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 TOOLS_ENV = "ORBATT_C_HOSTS"
-#: valgrind suppressions for a known false positive of the dynamic loader (see the file)
-SUPPRESSIONS = Path(__file__).resolve().parents[2] / "fmu_sources" / "native" / "valgrind-ld.supp"   # shipped in the numpy FMUs
 
 
 def tools_dir():
@@ -66,8 +64,9 @@ def host_env(home):
     return {"PATH": "/usr/bin:/bin", "HOME": str(home), "LANG": "C.UTF-8", **embedded_python_env()}
 
 
-def run_valgrind(cmd, xml_file, env, cwd, timeout=600, suppress=True, suppressions=None):
-    """Run ``cmd`` under valgrind memcheck; (completed process, list of error dicts).
+def run_valgrind(cmd, xml_file, env, cwd, timeout=600):
+    """Run ``cmd`` under valgrind memcheck, with no suppression file; (completed process,
+    list of error dicts).
 
     Errors are invalid reads/writes/frees, uses of uninitialised values and the like; leaks
     are not errors here (an embedded interpreter is never fully freed; valgrind 3.19 lists
@@ -75,12 +74,12 @@ def run_valgrind(cmd, xml_file, env, cwd, timeout=600, suppress=True, suppressio
 
     Each error is ``{"kind", "what", "objs"}``: ``objs`` the objects of every frame of
     every stack of the error (where it happened, where the block was freed/allocated).
-    ``suppress`` False: without ``valgrind-ld.supp`` (to show what it hides); ``suppressions``:
-    another copy of it (the one an FMU ships in ``documentation/``).
+    No suppression: since the FMUs need no numpy (whose bundled libraries' $ORIGIN RPATH made
+    the dynamic loader's strncmp read past a string, a false positive the FMUs once shipped a
+    suppression for), every error valgrind reports counts.
     """
     vg = require_valgrind()
-    supp = [f"--suppressions={suppressions or SUPPRESSIONS}"] if suppress else []
-    full = [vg, "--tool=memcheck", "--leak-check=no", *supp, "--xml=yes",
+    full = [vg, "--tool=memcheck", "--leak-check=no", "--xml=yes",
             f"--xml-file={xml_file}", *map(str, cmd)]
     r = subprocess.run(full, env=env, cwd=cwd, capture_output=True, text=True, timeout=timeout)
     return r, valgrind_errors(xml_file)

@@ -9,9 +9,10 @@ CPython, so the host gets ``LD_PRELOAD``/``PYTHONHOME``/``PYTHONPATH``
   ``--start-value``; the checker reads the case's inputs from a CSV file (it sets no
   parameters). Both must exit 0 without a warning or error and reproduce fmpy's outputs at
   every communication point.
-* valgrind memcheck under the checker (two steps), under fmusim (one numpy FMU) and under the
-  control FMU must report no error at all (leaks aside; one suppressed false positive of the
-  dynamic loader, ``valgrind-ld.supp``). Before the FMUs shipped the life-cycle library
+* valgrind memcheck under the checker (two steps), under fmusim (the attitude FMU) and under
+  the control FMU must report no error at all (leaks aside), with no suppression file: the
+  FMUs load no numpy, whose libraries made the dynamic loader report a false positive
+  (``test_valgrind_sees_the_loaders_numpy_false_positive``). Before the FMUs shipped the life-cycle library
   (``fmu_sources/native/lifecycle.c``) every FMU had an invalid read in pythonfmu's
   ``finalizePythonInterpreter`` at exit; ``test_valgrind_sees_the_unwrapped_pythonfmu_binary``
   puts that binary back and checks that this setup reports it.
@@ -127,31 +128,19 @@ def test_compliance_checker_matches_fmpy(model, fmu_paths, tmp_path):
     _assert_matches(read_csv(tmp_path / "checker.csv"), ref, outputs, f"{CHECKER} {model}", rtol=0.0)
 
 
-def _shipped_suppressions(fmu, folder):
-    """The FMU's documentation/valgrind-ld.supp extracted into ``folder`` (None when it ships none)."""
-    import zipfile
-    with zipfile.ZipFile(fmu) as z:
-        if "documentation/valgrind-ld.supp" not in z.namelist():
-            return None
-        out = folder / "valgrind-ld.supp"
-        out.write_bytes(z.read("documentation/valgrind-ld.supp"))
-        return out
-
-
 @pytest.fixture(scope="module")
 def checker_under_valgrind(fmu_paths, tmp_path_factory):
     """{model: (completed process, memcheck errors)} of the checker under valgrind, every FMU
-    of the registry, two runs at a time (valgrind is slow and single-threaded); a numpy FMU
-    with the suppression file it ships (documentation/valgrind-ld.supp), as a user runs it."""
+    of the registry, two runs at a time (valgrind is slow and single-threaded); no
+    suppression file, as a user runs it."""
     from concurrent.futures import ThreadPoolExecutor
     exe = require_tool(CHECKER)
 
     def run(model):
         d = tmp_path_factory.mktemp(f"vg_{model}")
         h = CASES[model][2] if model in CASES else 1.0
-        supp = _shipped_suppressions(fmu_paths[model], d)
         return run_valgrind(_checker_cmd(exe, fmu_paths[model], d, h, VALGRIND_STEPS), d / "vg.xml",
-                            host_env(d), d, suppressions=supp)
+                            host_env(d), d)
     def run_all(_folder):
         with ThreadPoolExecutor(max_workers=2) as pool:
             return dict(zip(MODELS, pool.map(run, MODELS)))
@@ -168,48 +157,38 @@ def test_compliance_checker_under_valgrind_reports_no_error(model, checker_under
 
 
 def _is_loader_strncmp(error):
-    """The dynamic loader's strncmp in is_dst (expanding $ORIGIN in an RPATH): valgrind-ld.supp."""
+    """The dynamic loader's strncmp in is_dst (expanding $ORIGIN in an RPATH), no frame of ours."""
     return "strncmp" in error["fns"] and "is_dst" in error["fns"] and not ours(error)
 
 
-def test_what_the_suppression_hides_is_the_loaders_and_comes_with_numpy_alone(fmu_paths, tmp_path):
-    """Without valgrind-ld.supp the checker on a numpy FMU reports only the dynamic loader's
-    strncmp/is_dst reads (no frame in an FMU binary), and a bare ``python -c "import numpy"``,
-    with no FMU and no orbatt, reports the same: the suppression hides nothing of ours."""
-    exe = require_tool(CHECKER)
-    r, errors = run_valgrind(_checker_cmd(exe, fmu_paths["WheelRigidBody"], tmp_path, 1.0, VALGRIND_STEPS),
-                             tmp_path / "vg.xml", host_env(tmp_path), tmp_path, suppress=False)
-    assert r.returncode == 0, r.stderr[-2000:]
-    assert errors and all(_is_loader_strncmp(e) for e in errors), describe(errors)
+def test_valgrind_sees_the_loaders_numpy_false_positive(tmp_path):
+    """The clean runs above are not clean by blindness to the one error the FMUs once needed a
+    suppression file for: in the same setup (valgrind, no suppression, the hosts' environment)
+    a bare ``python -c "import numpy"`` reports the dynamic loader's strncmp/is_dst reads
+    (numpy's bundled libraries have an $ORIGIN RPATH; no orbatt code involved), and
+    ``import math`` reports nothing."""
     env = host_env(tmp_path)
-    py = [sys.executable, "-c", "import numpy"]
-    _, control = run_valgrind(py, tmp_path / "np.xml", env, tmp_path, suppress=False)
+    _, control = run_valgrind([sys.executable, "-c", "import numpy"], tmp_path / "np.xml", env, tmp_path)
     assert control and all(_is_loader_strncmp(e) for e in control), describe(control)
-    assert {tuple(e["fns"][:3]) for e in errors} == {tuple(e["fns"][:3]) for e in control}
+    _, plain = run_valgrind([sys.executable, "-c", "import math"], tmp_path / "math.xml", env, tmp_path)
+    assert not plain, describe(plain)
 
 
-def test_every_numpy_fmu_ships_the_suppression_file_and_only_they(fmu_paths, tmp_path):
-    """A user running a numpy FMU under valgrind finds the loader's suppression in the FMU
-    (documentation/valgrind-ld.supp, byte-identical to the tests'); the others ship none."""
-    from native_hosts import SUPPRESSIONS
-    from orbatt_core.interfaces import MODELS as REGISTRY
+def test_no_fmu_ships_a_valgrind_suppression_file(fmu_paths):
+    """No FMU loads numpy, so none ships (or needs) a suppression file: every valgrind run of
+    this module uses none."""
     for model in MODELS:
-        shipped = _shipped_suppressions(fmu_paths[model], tmp_path)
-        if REGISTRY[model].needs_numpy:
-            assert shipped is not None and shipped.read_bytes() == SUPPRESSIONS.read_bytes(), model
-        else:
-            assert shipped is None, model
+        with zipfile.ZipFile(fmu_paths[model]) as z:
+            assert not [n for n in z.namelist() if n.endswith(".supp")], model
 
 
 def test_fmusim_under_valgrind_reports_no_error(fmu_paths, tmp_path):
-    """One FMU that imports numpy (the four that do aborted the checker at exit before)."""
+    """The attitude FMU (it and three others imported numpy and aborted the checker at exit before)."""
     exe = require_tool(FMUSIM)
     fmu = fmu_paths["WheelRigidBody"]
     cmd = [exe, "--interface-type", "cs", "--stop-time", "1", "--output-interval", "0.5",
            "--output-file", str(tmp_path / "fmusim.csv"), str(fmu)]
-    # with the suppression file the FMU itself ships, as its documentation tells a user
-    r, errors = run_valgrind(cmd, tmp_path / "vg.xml", host_env(tmp_path), tmp_path,
-                             suppressions=_shipped_suppressions(fmu, tmp_path))
+    r, errors = run_valgrind(cmd, tmp_path / "vg.xml", host_env(tmp_path), tmp_path)
     assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
     assert not errors, f"{len(errors)} memcheck error(s):\n{describe(errors)}"
 

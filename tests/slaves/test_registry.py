@@ -1,8 +1,7 @@
 """Every model of the registry ``orbatt_core.interfaces.MODELS`` has a slave that matches its
 entry: the slave module ``fmu_sources/<name>.py`` defines class ``<name>`` with the registry's
 port table and description, initialises and steps with its default start values, and needs
-NumPy exactly when ``ModelSpec.needs_numpy`` says so (checked in a subprocess in which
-``import numpy`` fails)."""
+nothing but the standard library (checked in a subprocess in which ``import numpy`` fails)."""
 import importlib
 import math
 import subprocess
@@ -45,11 +44,14 @@ def test_slave_steps_with_its_default_start_values(model):
 
 
 #: In a fresh interpreter with numpy made unimportable, import the slave module, instantiate the
-#: slave, initialise it and take one step. Prints "ran" or the exception (type, missing module).
+#: slave, initialise it and take one step. Prints "ran" and then every module it loaded (after
+#: the interpreter's start-up) from a file that is neither the standard library, nor pythonfmu,
+#: nor ours (fmu_sources/), one a line; or the exception (type, missing module).
 NO_NUMPY = textwrap.dedent(r'''
     import sys
     sys.modules["numpy"] = None            # import numpy now raises ModuleNotFoundError
-    model = sys.argv[1]
+    model, ours = sys.argv[1], sys.argv[2]
+    before = set(sys.modules)              # the interpreter's start-up (site, .pth finders)
     try:
         import importlib
         cls = getattr(importlib.import_module(model), model)
@@ -61,15 +63,49 @@ NO_NUMPY = textwrap.dedent(r'''
         print("ran")
     except ImportError as e:
         print(type(e).__name__, e.name)
+        raise SystemExit(0)
+    import os, sysconfig
+    import pythonfmu
+    base = {k: sys.base_prefix for k in ("base", "platbase", "installed_base", "installed_platbase")}
+    stdlib = [os.path.realpath(sysconfig.get_paths(vars=base)[k]) + os.sep for k in ("stdlib", "platstdlib")]
+    ours = [os.path.realpath(p) + os.sep for p in (ours, os.path.dirname(pythonfmu.__file__))]
+    for name, mod in sorted(sys.modules.items()):
+        f = getattr(mod, "__file__", None)
+        if name in before or not f:
+            continue
+        f = os.path.realpath(f)
+        in_stdlib = any(f.startswith(p) for p in stdlib) and not any(
+            d in f.split(os.sep) for d in ("site-packages", "dist-packages"))
+        if not (in_stdlib or any(f.startswith(p) for p in ours)):
+            print(name, f)
 ''')
 
 
 @pytest.mark.parametrize("model", MODELS)
-def test_needs_numpy_is_true(model):
-    """The model's code fails without NumPy if and only if its ModelSpec says needs_numpy
-    (a model that does not need it must import, initialise and step on the standard library)."""
-    proc = subprocess.run([sys.executable, "-c", NO_NUMPY, model], capture_output=True, text=True,
-                          timeout=60, env={"PYTHONPATH": str(FMU_SOURCES), "PATH": "/usr/bin:/bin"})
+def test_runs_on_the_standard_library_alone(model):
+    """The model's slave imports, initialises and steps with numpy made unimportable, and loads
+    no module but the standard library's, pythonfmu's and ours (fmu_sources/): an FMU needs
+    nothing installed in the host's Python. (With numpy importable the four models that
+    imported it before did load it: ``test_the_no_numpy_check_sees_an_import``.)"""
+    proc = subprocess.run([sys.executable, "-c", NO_NUMPY, model, str(FMU_SOURCES)], capture_output=True,
+                          text=True, timeout=60, env={"PYTHONPATH": str(FMU_SOURCES), "PATH": "/usr/bin:/bin"})
     assert proc.returncode == 0, proc.stderr
-    expected = "ModuleNotFoundError numpy" if MODELS[model].needs_numpy else "ran"
-    assert proc.stdout.strip() == expected, (MODELS[model].needs_numpy, proc.stdout, proc.stderr)
+    assert proc.stdout.strip() == "ran", (proc.stdout, proc.stderr)
+
+
+def test_the_no_numpy_check_sees_an_import(tmp_path):
+    """The check above reports a slave that imports numpy (directly or through the core), and
+    one that loads another package from outside the standard library, so its "ran" means
+    something."""
+    for name, line in (("NumpySlave", "import numpy"), ("OtherSlave", "import pytest")):
+        src = (FMU_SOURCES / "ThrustGate.py").read_text().replace("class ThrustGate(", f"{line}\n\n\nclass {name}(")
+        (tmp_path / f"{name}.py").write_text(src)
+        proc = subprocess.run([sys.executable, "-c", NO_NUMPY, name, str(FMU_SOURCES)], capture_output=True,
+                              text=True, timeout=60, env={"PYTHONPATH": f"{tmp_path}:{FMU_SOURCES}",
+                                                          "PATH": "/usr/bin:/bin"})
+        assert proc.returncode == 0, proc.stderr
+        out = proc.stdout.strip()
+        if name == "NumpySlave":
+            assert out == "ModuleNotFoundError numpy", out
+        else:
+            assert out.startswith("ran") and "\npytest " in out, out
