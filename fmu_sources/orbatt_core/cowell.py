@@ -185,6 +185,47 @@ def propagate(r0: VecLike, v0: VecLike, accel: VecLike, dt: float, mu: float, j2
     """
     if not all_finite(accel):
         raise NonFiniteError(f"thrust acceleration is not finite: {tuple(accel)}")
+    thrust = (float(accel[0]), float(accel[1]), float(accel[2]))
+
+    def deriv(s: Sequence[float]) -> tuple[float, ...]:
+        ax, ay, az = acceleration(s[:3], mu, j2, r_eq, thrust)
+        return (s[3], s[4], s[5], ax, ay, az)
+
+    return integrate(deriv, r0, v0, dt, mu, rtol, atol)
+
+
+def integrate(deriv: Callable[[Sequence[float]], Sequence[float]], r0: VecLike, v0: VecLike, dt: float,
+              mu: float, rtol: float, atol: float) -> tuple[Vec3, Vec3]:
+    """Integrate ẏ = deriv(y), y = (r, v), over dt with the adaptive RKF7(8) pair.
+
+    Shared by this module's :func:`propagate` and :mod:`orbatt_core.perturbed`.
+
+    Parameters
+    ----------
+    deriv : callable
+        (x, y, z, vx, vy, vz) → (vx, vy, vz, ax, ay, az), SI units, frame N.
+    r0, v0 : sequence of 3 float
+        [m], [m/s] state at the start.
+    dt : float
+        [s] span (may be negative).
+    mu : float
+        [m^3/s^2] gravitational parameter (ellipticity checks and step scales).
+    rtol : float
+        [-] relative tolerance of the local error estimate.
+    atol : float
+        [m] absolute position tolerance; velocity uses atol·n [m/s], n the larger of the
+        two-body mean motion and the local circular rate at the start.
+
+    Returns
+    -------
+    tuple of two Vec3
+        (r, v): [m], [m/s] at the end.
+
+    Raises
+    ------
+    NonEllipticOrbitError, NonFiniteError, IntegrationError
+        As :func:`propagate`.
+    """
     a = semi_major_axis(r0, v0, mu)
     y = (float(r0[0]), float(r0[1]), float(r0[2]), float(v0[0]), float(v0[1]), float(v0[2]))
     if dt == 0.0:
@@ -194,12 +235,6 @@ def propagate(r0: VecLike, v0: VecLike, accel: VecLike, dt: float, mu: float, j2
     n_local = math.sqrt(mu / r_now ** 3)     # fastest angular rate near the start
     tol_v = atol * max(n, n_local)
     atols = (atol, atol, atol, tol_v, tol_v, tol_v)
-    thrust = (float(accel[0]), float(accel[1]), float(accel[2]))
-
-    def deriv(s: Sequence[float]) -> tuple[float, ...]:
-        ax, ay, az = acceleration(s[:3], mu, j2, r_eq, thrust)
-        return (s[3], s[4], s[5], ax, ay, az)
-
     y_end = _rkf78(deriv, y, dt, rtol, atols, h0=0.05 / max(n, n_local))
     if not all_finite(y_end):
         raise NonFiniteError("orbit state became non-finite during integration")

@@ -8,6 +8,7 @@ import math as _math
 from dataclasses import dataclass, field
 from typing import Collection, Mapping, Optional, Sequence
 
+from . import perturbed as _pert
 from .constants import J2_EARTH, MU_EARTH, PAPER_INERTIA, R_EARTH
 from .ranges import Range, non_negative, positive
 
@@ -186,6 +187,29 @@ COWELL_J2_ORBIT = (
     + scalar("atol_m", "parameter", "m", "absolute position tolerance of the integrator (velocity: atol_m times the mean motion)", 1e-6)
 )
 
+# Two-body + J2 + drag + SRP: CowellJ2Orbit's table (same variables and order), then the
+# force model's parameters (defaults: orbatt_core.perturbed, the paper's 445-km orbit) and
+# diagnostic outputs. Zero areas (the default) give CowellJ2Orbit's numbers.
+PERTURBED_ORBIT = (
+    COWELL_J2_ORBIT
+    + scalar("mass", "parameter", "kg", "spacecraft mass m (drag and SRP accelerations)", 100.0)
+    + scalar("cd", "parameter", "", "drag coefficient C_D", 2.2)
+    + scalar("drag_area", "parameter", "m2", "area A facing the flow (0 = no drag)", 0.0)
+    + scalar("rho_ref", "parameter", "kg/m3", "exponential atmosphere: density at h_ref (Vallado Table 8-4, 400-450 km)", _pert.RHO_REF_445KM)
+    + scalar("h_ref", "parameter", "m", "exponential atmosphere: reference altitude above r_eq", _pert.H_REF_445KM)
+    + scalar("scale_height", "parameter", "m", "exponential atmosphere: scale height H", _pert.SCALE_HEIGHT_445KM)
+    + scalar("omega_atm", "parameter", "rad/s", "rotation rate of the atmosphere about z (Earth's: co-rotating; 0 = inertial)", _pert.OMEGA_EARTH)
+    + scalar("cr", "parameter", "", "radiation pressure coefficient C_R (1 absorbing, 2 mirror)", 1.5)
+    + scalar("srp_area", "parameter", "m2", "area facing the Sun (0 = no SRP)", 0.0)
+    + scalar("p_srp", "parameter", "N/m2", "solar radiation pressure (at 1 AU: 4.56e-6)", _pert.P_SRP_1AU)
+    + vector("sun_dir", "parameter", "", "direction to the Sun in N at t = 0 (need not be unit)", (1.0, 0.0, 0.0))
+    + vector("sun_pole", "parameter", "", "axis the Sun direction turns about, in N (default: ecliptic pole)", _pert.ECLIPTIC_POLE)
+    + scalar("sun_rate", "parameter", "rad/s", "rate the Sun direction turns at (0 = fixed; default: 2 pi per tropical year)", _pert.SUN_RATE)
+    + vector("accel_drag", "output", "m/s2", "drag acceleration in N at the end of the step")
+    + vector("accel_srp", "output", "m/s2", "SRP acceleration in N at the end of the step (no eclipse)")
+    + scalar("density", "output", "kg/m3", "atmospheric density at the end of the step", 0.0)
+)
+
 MRP_FEEDBACK_CONTROLLER = (
     tuple(p for p in LYAPUNOV_MRP_CONTROLLER if p.name not in ("k1", "k2"))
     + scalar("K", "parameter", "N.m", "attitude gain K", 1.0)
@@ -242,6 +266,7 @@ class ModelSpec:
 _MU = {"mu": positive("m3/s2")}
 _WHEELS = {"wheel_inertia": positive("kg.m2")}
 _AXES = ("wheel_axis",)
+_COWELL = {**_MU, "r_eq": positive("m"), "rtol": Range("", gt=1e-15, lt=1.0), "atol_m": positive("m")}
 
 #: Every model of the project, in build order: the paper's four, the alternatives, the gate.
 MODELS = {m.name: m for m in (
@@ -294,11 +319,26 @@ MODELS = {m.name: m for m in (
     ModelSpec("CowellJ2Orbit", "orbit", COWELL_J2_ORBIT, description=(
         "Orbit of one spacecraft by Cowell's method: two-body gravity plus the J2 zonal "
         "harmonic (Vallado §8.6, §9.6), integrated with an adaptive Runge-Kutta-Fehlberg 7(8) "
-        "pair; a held thrust acceleration is applied continuously over the step."), ranges={
-        **_MU, "r_eq": positive("m"), "rtol": Range("", gt=1e-15, lt=1.0), "atol_m": positive("m")},
+        "pair; a held thrust acceleration is applied continuously over the step."), ranges=_COWELL,
               equations=(
         'r̈ = −μ r/|r|³ + a_J2(r) + accel, integrated with Runge–Kutta–Fehlberg 7(8)',
         'a_J2 = −(3/2) J2 μ R²/|r|⁵ [x(1 − 5z²/r²), y(1 − 5z²/r²), z(3 − 5z²/r²)]',
+              )),
+    ModelSpec("PerturbedOrbit", "orbit", PERTURBED_ORBIT, description=(
+        "Orbit of one spacecraft by Cowell's method with the perturbations of low Earth orbit: "
+        "two-body gravity, J2, cannonball drag in an exponential atmosphere co-rotating with the "
+        "Earth, and cannonball solar radiation pressure with a fixed or slowly turning Sun "
+        "direction and no eclipse; RKF7(8) as CowellJ2Orbit, held thrust applied continuously."),
+              ranges={**_COWELL, "mass": positive("kg"), "cd": non_negative(), "drag_area": non_negative("m2"),
+                      "rho_ref": positive("kg/m3"), "h_ref": Range("m"), "scale_height": positive("m"),
+                      "omega_atm": Range("rad/s"), "cr": non_negative(), "srp_area": non_negative("m2"),
+                      "p_srp": non_negative("N/m2"), "sun_rate": Range("rad/s")},
+              equations=(
+        'r̈ = −μ r/|r|³ + a_J2(r) + a_D(r, v) + a_SRP(t) + accel, integrated with Runge–Kutta–Fehlberg 7(8)',
+        'a_D = −½ ρ (C_D A/m) |v_rel| v_rel, v_rel = v − ω_atm ẑ × r (Vallado §8.6.2)',
+        'ρ = ρ_ref exp(−(|r| − r_eq − h_ref)/H) (exponential atmosphere, Vallado Table 8-4)',
+        'a_SRP = −P C_R (A_SRP/m) ŝ(t), ŝ = ŝ₀ turned about the pole by sun_rate·t; no eclipse, Sun at infinity (Montenbruck & Gill §3.4)',
+        'ŝ held at the middle of each communication step; zero areas give CowellJ2Orbit exactly',
               )),
     ModelSpec("MRPFeedbackController", "controller", MRP_FEEDBACK_CONTROLLER, description=(
         "MRP feedback (PD) attitude controller with gyroscopic compensation and reference-rate "
