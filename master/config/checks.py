@@ -127,6 +127,31 @@ def _check_steps(sc: Scenario, src: Optional[str], overridden: AbstractSet[str])
         check_fixed_step(sc, src, overridden)
 
 
+def _check_perturbations(sc: Scenario, bad: Refuser) -> None:
+    """Drag and SRP areas, and an [environment], only where an orbit model takes them (STYLE 11)."""
+    import dataclasses
+
+    from .parameters import UNPERTURBED_ORBIT_MODELS, orbit_model, takes_perturbations
+    from .scenario import EnvironmentConfig
+    orbits = [inst for inst in ("target", "chaser") if inst in sc.instances]
+    for inst in orbits:
+        model = orbit_model(sc, inst)
+        body = sc.target if inst == "target" else sc.chaser
+        for key in ("drag_area_m2", "srp_area_m2"):
+            if getattr(body, key) > 0.0 and model in UNPERTURBED_ORBIT_MODELS:
+                bad(inst, key, f"{getattr(body, key):g} m2 needs an orbit model with perturbations, "
+                               f"e.g. fmus.{inst} = \"PerturbedOrbit\" (fmus.{inst} is {model})")
+    for key in ("sun_direction", "sun_pole"):
+        if not 0.0 < math.sqrt(sum(x * x for x in getattr(sc.environment, key))) < math.inf:
+            bad("environment", key, "must be a non-zero vector of finite length")
+    if sc.environment != EnvironmentConfig() and not any(takes_perturbations(sc, i) for i in orbits):
+        key = next(f.name for f in dataclasses.fields(EnvironmentConfig)
+                   if getattr(sc.environment, f.name) != f.default)
+        used = ", ".join(f"fmus.{i} is {orbit_model(sc, i)}" for i in orbits) or f"a {sc.run.mode} run has no orbits"
+        bad("environment", key, f"is used only by an orbit model with perturbations, "
+                                f"e.g. PerturbedOrbit ({used})")
+
+
 def _check_parameters(sc: Scenario, src: Optional[str]) -> None:
     """``[parameters.<instance>]`` values against the ranges of the instance's model (project models)."""
     from .parameters import role_parameters
@@ -165,5 +190,6 @@ def check_scenario(sc: Scenario, src: Optional[str] = None, overridden: Abstract
     _check_orbits(sc, bad)
     _check_attitude(sc, bad)
     _check_steps(sc, src, overridden)
+    _check_perturbations(sc, bad)
     _check_parameters(sc, src)
     check_work(sc, src)

@@ -8,7 +8,10 @@ import math
 from typing import TYPE_CHECKING, Any, Sequence
 
 from orbatt_core.frames import coe2rv
+from orbatt_core.interfaces import MODELS
 from orbatt_core.vec import Vec3, as_vec3
+
+from .pinning import split_pin
 
 if TYPE_CHECKING:
     from .scenario import Scenario
@@ -37,12 +40,64 @@ def _mat(name: str, m: Sequence[Sequence[float]]) -> dict[str, float]:
     return {f"{name}[{i},{j}]": float(m[i - 1][j - 1]) for i in (1, 2, 3) for j in (1, 2, 3)}
 
 
+#: Orbit models of the project that have no perturbation parameters (their instances get none).
+UNPERTURBED_ORBIT_MODELS = tuple(m.name for m in MODELS.values()
+                                 if m.role == "orbit" and "drag_area" not in {p.name for p in m.ports})
+
+
+def orbit_model(sc: Scenario, instance: str) -> str:
+    """The model name (or FMU path) the scenario gives an orbit instance, pin removed."""
+    from .scenario import DEFAULT_FMUS
+    return split_pin(sc.fmus.get(instance) or DEFAULT_FMUS[instance])[0]
+
+
+def uses_perturbations(sc: Scenario, instance: str) -> bool:
+    """True if the scenario asks for a perturbing force on the instance: a drag or SRP area
+    of its body, or an ``[environment]`` other than the default."""
+    from .scenario import EnvironmentConfig
+    body = sc.target if instance == "target" else sc.chaser
+    return body.drag_area_m2 > 0.0 or body.srp_area_m2 > 0.0 or sc.environment != EnvironmentConfig()
+
+
+def takes_perturbations(sc: Scenario, instance: str) -> bool:
+    """Whether an orbit instance is given the perturbation parameters: always for a project model
+    that has them (PerturbedOrbit), never for one that has not (:data:`UNPERTURBED_ORBIT_MODELS`),
+    and for an FMU file when :func:`uses_perturbations` (it gets them if it has the variables;
+    the manifest lists those it has not)."""
+    model = orbit_model(sc, instance)
+    if model in MODELS:
+        return model not in UNPERTURBED_ORBIT_MODELS
+    return uses_perturbations(sc, instance)
+
+
+def perturbation_parameters(sc: Scenario, instance: str) -> dict[str, Any]:
+    """PerturbedOrbit's force-model parameters (SI) from [environment] and the spacecraft's body.
+
+    The chaser's mass is ``spacecraft.mass_kg``, the target's ``target.mass_kg``; areas and
+    coefficients from ``[chaser]`` and ``[target]``."""
+    e = sc.environment
+    body = sc.target if instance == "target" else sc.chaser
+    mass = sc.target.mass_kg if instance == "target" else sc.spacecraft.mass_kg
+    return {"j2": e.j2, "r_eq": e.r_eq_km * 1e3, "rho_ref": e.density_kg_m3,
+            "h_ref": e.reference_altitude_km * 1e3, "scale_height": e.scale_height_km * 1e3,
+            "omega_atm": e.atmosphere_rate_rad_s, "p_srp": e.solar_pressure_N_m2,
+            **_vec("sun_dir", e.sun_direction), **_vec("sun_pole", e.sun_pole),
+            "sun_rate": e.sun_rate_deg_day * D2R / 86400.0, "mass": mass, "cd": body.drag_coefficient,
+            "drag_area": body.drag_area_m2, "cr": body.srp_coefficient, "srp_area": body.srp_area_m2}
+
+
 def role_parameters(sc: Scenario, instance: str) -> dict[str, Any]:
-    """FMU parameter values the scenario gives an instance (SPEC §2 names)."""
+    """FMU parameter values the scenario gives an instance (SPEC §2 names).
+
+    An orbit instance for which :func:`takes_perturbations` holds also gets
+    :func:`perturbation_parameters`."""
     if instance in ("target", "chaser"):
         (rt, vt), (rc, vc) = initial_orbits(sc)
         r, v = (rt, vt) if instance == "target" else (rc, vc)
-        return {"mu": sc.target.mu_m3_s2, **_vec("r0", r), **_vec("v0", v)}
+        out = {"mu": sc.target.mu_m3_s2, **_vec("r0", r), **_vec("v0", v)}
+        if takes_perturbations(sc, instance):
+            out.update(perturbation_parameters(sc, instance))
+        return out
     if instance == "guidance":
         g = sc.guidance
         return {"mu": sc.target.mu_m3_s2, "t_thrust": g.t_thrust_s, "k_n": g.k_n,

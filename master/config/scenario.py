@@ -7,6 +7,7 @@ FMU is touched. ``overrides`` (``--set section.key=value``) are applied to
 the raw table before checking.
 """
 import dataclasses
+import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,8 +18,10 @@ if sys.version_info >= (3, 11):
 else:  # Python 3.10
     import tomli as tomllib
 
-from orbatt_core.constants import MU_EARTH, PAPER_INERTIA
+from orbatt_core.constants import J2_EARTH, MU_EARTH, PAPER_INERTIA, R_EARTH
 from orbatt_core.interfaces import DEFAULT_MODEL
+from orbatt_core.perturbed import (ECLIPTIC_POLE, H_REF_445KM, OMEGA_EARTH, P_SRP_1AU, RHO_REF_445KM,
+                                   SCALE_HEIGHT_445KM, SUN_RATE)
 from orbatt_core.vec import Mat3, Vec3
 
 from ..engine.algorithms import ALGORITHMS as _ENGINE_ALGORITHMS
@@ -67,8 +70,18 @@ class RunConfig:
 
 
 @dataclass(frozen=True)
-class TargetConfig:
-    """Target orbit, classical elements (SPEC §4)."""
+class BodyConfig:
+    """A spacecraft's body as drag and SRP see it (orbit models with perturbations, e.g.
+    PerturbedOrbit); zero areas: no perturbing force."""
+    drag_area_m2: float = quantity(0.0, "m2", **_NONNEG)
+    drag_coefficient: float = quantity(2.2, "", **_NONNEG)     # C_D
+    srp_area_m2: float = quantity(0.0, "m2", **_NONNEG)
+    srp_coefficient: float = quantity(1.5, "", **_NONNEG)      # C_R: 1 absorbing, 2 mirror
+
+
+@dataclass(frozen=True)
+class TargetConfig(BodyConfig):
+    """Target orbit, classical elements (SPEC §4), and the target's body."""
     a_km: float = quantity(6823.0, "km", **_POS)
     e: float = quantity(0.01, ge=0.0, lt=1.0)
     i_deg: float = quantity(28.0, "deg", ge=0.0, le=180.0)
@@ -76,11 +89,12 @@ class TargetConfig:
     argp_deg: float = quantity(90.0, "deg")
     nu_deg: float = quantity(0.0, "deg")
     mu_m3_s2: float = quantity(MU_EARTH, "m3/s2", **_POS)
+    mass_kg: float = quantity(100.0, "kg", **_POS)      # the target's mass (drag and SRP only)
 
 
 @dataclass(frozen=True)
-class ChaserConfig:
-    """Chaser = target elements plus these differences."""
+class ChaserConfig(BodyConfig):
+    """Chaser = target elements plus these differences; the chaser's body (its mass is spacecraft.mass_kg)."""
     along_track_lead_km: float = quantity(2.0, "km")    # dν = lead / a_target (SPEC §4 reading)
     da_m: float = quantity(0.0, "m")
     de: float = quantity(0.0)
@@ -88,6 +102,27 @@ class ChaserConfig:
     draan_deg: float = quantity(0.0, "deg")
     dargp_deg: float = quantity(0.0, "deg")
     dnu_deg: float = quantity(0.0, "deg")
+
+
+@dataclass(frozen=True)
+class EnvironmentConfig:
+    """The force model of orbit models with perturbations (PerturbedOrbit), both spacecraft alike.
+
+    Defaults: the exponential atmosphere's band of the paper's 445-km mean altitude
+    (Vallado, 4th ed., Table 8-4: 3.725e-12 kg/m3 at 400 km, scale height 58.515 km),
+    an atmosphere co-rotating with the Earth, the solar pressure at 1 AU (Montenbruck &
+    Gill §3.4), the Sun at the March equinox (along x of N) turning about the ecliptic
+    pole at its mean rate. No eclipse: both spacecraft are always in sunlight."""
+    j2: float = quantity(J2_EARTH)
+    r_eq_km: float = quantity(R_EARTH / 1e3, "km", **_POS)
+    density_kg_m3: float = quantity(RHO_REF_445KM, "kg/m3", **_POS)
+    reference_altitude_km: float = quantity(H_REF_445KM / 1e3, "km")
+    scale_height_km: float = quantity(SCALE_HEIGHT_445KM / 1e3, "km", **_POS)
+    atmosphere_rate_rad_s: float = quantity(OMEGA_EARTH, "rad/s")
+    solar_pressure_N_m2: float = quantity(P_SRP_1AU, "N/m2", **_NONNEG)
+    sun_direction: Vec3 = quantity((1.0, 0.0, 0.0))
+    sun_pole: Vec3 = quantity(ECLIPTIC_POLE)
+    sun_rate_deg_day: float = quantity(math.degrees(SUN_RATE) * 86400.0, "deg/day")
 
 
 @dataclass(frozen=True)
@@ -146,7 +181,7 @@ class ControllerConfig:
 SECTIONS = {
     "run": RunConfig, "target": TargetConfig, "chaser": ChaserConfig,
     "spacecraft": SpacecraftConfig, "guidance": GuidanceConfig,
-    "attitude": AttitudeConfig, "controller": ControllerConfig,
+    "attitude": AttitudeConfig, "controller": ControllerConfig, "environment": EnvironmentConfig,
 }
 
 #: Instance name → role, in the order the master creates them.
@@ -175,6 +210,7 @@ class Scenario:
     guidance: GuidanceConfig
     attitude: AttitudeConfig
     controller: ControllerConfig
+    environment: EnvironmentConfig
     fmus: dict[str, str] = field(default_factory=dict)        # instance -> FMU spec (model name or path)
     parameters: dict[str, dict[str, float]] = field(default_factory=dict)  # instance -> {FMU variable: value}
     warnings: tuple[str, ...] = ()                  # one-line warnings found while checking

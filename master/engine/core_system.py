@@ -6,28 +6,98 @@ that). Each subsystem implements :mod:`master.engine.protocol`.
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Callable, Optional
+from typing import TYPE_CHECKING, Any, Callable, Collection, Optional
 
 from orbatt_core import attitude as att_core
+from orbatt_core import cowell, perturbed
 from orbatt_core.controller import ControlOutput, lyapunov_control
 from orbatt_core.gate import ThrustGateLogic
 from orbatt_core.guidance import Gains, naasz_hall
+from orbatt_core.interfaces import PORTS
 from orbatt_core.kepler import propagate_with_accel, semi_major_axis
 from orbatt_core.mrp import to_short
+from orbatt_core.ranges import check_values
 from orbatt_core.vec import Vec3, VecLike
 
 from ..config.parameters import initial_orbits, role_parameters
+from ..config.pinning import split_pin
+from ..config.scenario import DEFAULT_FMUS, INSTANCE_ROLES
+from ..errors import OrbattError
 from .protocol import RV, AttitudeLoop, Gate, GateOutput, Orbits
 
 if TYPE_CHECKING:
     from ..config.scenario import Scenario
 
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
+#: The project models of the other roles the core back end runs (its classes below).
+CORE_MODELS = {"guidance": ("NaaszHallGuidance",), "attitude": ("WheelRigidBody",),
+               "controller": ("LyapunovMRPController",), "gate": ("ThrustGate",)}
 OFFSET_KEYS = ("offset_a", "offset_e", "offset_i", "offset_raan", "offset_argp", "offset_theta")
 
 
+#: A core orbit propagator: (r, v, accel, t, h) → (r, v) at t + h.
+Propagator = Callable[[Vec3, Vec3, VecLike, float, float], RV]
+
+
+def _model_parameters(sc: Scenario, instance: str, model: str) -> dict[str, Any]:
+    """The values an FMU of ``model`` would have: its start values, then the scenario's (as the FMI back end sets them)."""
+    values: dict[str, Any] = {p.name: p.start for p in PORTS[model]}
+    values.update(role_parameters(sc, instance))
+    values.update(sc.parameters.get(instance, {}))
+    return values
+
+
+def _kepler(sc: Scenario, instance: str) -> Propagator:
+    mu = sc.target.mu_m3_s2
+
+    def step(r: Vec3, v: Vec3, accel: VecLike, t: float, h: float) -> RV:
+        return propagate_with_accel(r, v, accel, h, mu)
+    return step
+
+
+def _cowell(sc: Scenario, instance: str) -> Propagator:
+    p = _model_parameters(sc, instance, "CowellJ2Orbit")
+    check_values("CowellJ2Orbit", p)
+    mu, j2, r_eq, rtol, atol = p["mu"], p["j2"], p["r_eq"], p["rtol"], p["atol_m"]
+    cowell.check_settings(mu, j2, r_eq, rtol, atol)
+
+    def step(r: Vec3, v: Vec3, accel: VecLike, t: float, h: float) -> RV:
+        return cowell.propagate(r, v, accel, h, mu, j2, r_eq, rtol, atol)
+    return step
+
+
+def _perturbed(sc: Scenario, instance: str) -> Propagator:
+    p = _model_parameters(sc, instance, "PerturbedOrbit")
+    check_values("PerturbedOrbit", p)
+    vec = lambda name: (p[f"{name}[1]"], p[f"{name}[2]"], p[f"{name}[3]"])   # noqa: E731
+    forces = perturbed.make_perturbations(
+        p["mu"], p["j2"], p["r_eq"], p["rho_ref"], p["h_ref"], p["scale_height"], p["omega_atm"], p["mass"],
+        p["cd"], p["drag_area"], p["p_srp"], p["cr"], p["srp_area"], vec("sun_dir"), vec("sun_pole"), p["sun_rate"])
+    rtol, atol = p["rtol"], p["atol_m"]
+    perturbed.check_settings(forces, rtol, atol)
+
+    def step(r: Vec3, v: Vec3, accel: VecLike, t: float, h: float) -> RV:
+        return perturbed.propagate(r, v, accel, t, h, forces, rtol, atol)
+    return step
+
+
+#: The core counterpart of each project orbit model (the same functions its FMU slave calls).
+CORE_ORBIT_MODELS: dict[str, Callable[[Scenario, str], Propagator]] = {
+    "KeplerOrbit": _kepler, "CowellJ2Orbit": _cowell, "PerturbedOrbit": _perturbed}
+
+
+def _core_model(sc: Scenario, instance: str, known: Collection[str]) -> str:
+    """The project model the scenario names for ``instance``; OrbattError if the core has none for it."""
+    model = split_pin(sc.fmus.get(instance) or DEFAULT_FMUS[instance])[0]
+    if model not in known:
+        raise OrbattError(f"fmus.{instance} = {model!r}: the core back end runs only the project's models "
+                          f"it has in the core ({', '.join(known)}); use --backend fmi")
+    return model
+
+
 class CoreOrbits:
-    """Two Kepler orbits and the Naasz–Hall guidance (implements ``Orbits``)."""
+    """The two orbits (the core propagator of each instance's model) and the Naasz–Hall guidance
+    (implements ``Orbits``)."""
 
     def __init__(self, sc: Scenario) -> None:
         self.mu = sc.target.mu_m3_s2
@@ -36,6 +106,8 @@ class CoreOrbits:
         self.target_rv, self.chaser_rv = initial_orbits(sc)
         for rv in (self.target_rv, self.chaser_rv):
             semi_major_axis(rv[0], rv[1], self.mu)   # refuses a non-elliptic start
+        self._target_step, self._chaser_step = (
+            CORE_ORBIT_MODELS[_core_model(sc, inst, CORE_ORBIT_MODELS)](sc, inst) for inst in ("target", "chaser"))
         g = sc.guidance
         p = role_parameters(sc, "guidance")
         self.gains = None if g.auto_gains else Gains(g.k_a, g.k_e, g.k_i, g.k_raan, g.k_argp, g.k_n)
@@ -44,8 +116,8 @@ class CoreOrbits:
 
     def step(self, t: float, h: float, accel: VecLike) -> None:
         (rc, vc), (rt, vt) = self.chaser_rv, self.target_rv
-        self.chaser_rv = propagate_with_accel(rc, vc, accel, h, self.mu)
-        self.target_rv = propagate_with_accel(rt, vt, ZERO3, h, self.mu)
+        self.chaser_rv = self._chaser_step(rc, vc, accel, t, h)
+        self.target_rv = self._target_step(rt, vt, ZERO3, t, h)
 
     def guidance(self) -> Vec3:
         out = naasz_hall(*self.chaser_rv, *self.target_rv, self.mu, self.gains, t_thrust=self.t_thrust,
@@ -124,6 +196,9 @@ class CoreSystem:
         self.fmu_info: dict[str, dict[str, Any]] = {}
         self.skipped_parameters: dict[str, list[str]] = {}
         names = sc.instances
+        for inst in names:      # a model without a core counterpart is refused, never replaced
+            if INSTANCE_ROLES[inst] != "orbit":
+                _core_model(sc, inst, CORE_MODELS[INSTANCE_ROLES[inst]])
         self.orbits: Optional[Orbits] = CoreOrbits(sc) if "chaser" in names else None
         self.attitude: Optional[AttitudeLoop] = CoreAttitudeLoop(sc) if "attitude" in names else None
         self.gate: Optional[Gate] = CoreGate(sc) if "gate" in names else None

@@ -45,6 +45,9 @@ CASES = {
                     outs("r", "v"), 10.0, 100),
     "CowellJ2Orbit": ({**v3("r0", RT), **v3("v0", VT), **v3("accel", (0.0, 1e-4, 0.0))},
                       outs("r", "v"), 10.0, 100),
+    "PerturbedOrbit": ({**v3("r0", RT), **v3("v0", VT), **v3("accel", (0.0, 1e-4, 0.0)), "drag_area": 1.0,
+                        "srp_area": 1.0},
+                       outs("r", "v", "accel_drag", "accel_srp", "density!"), 10.0, 100),
     "NaaszHallGuidance": ({**v3("chaser_r", (-4215860.897379994, -4218660.90, 3172227.3)),
                            **v3("chaser_v", (5460.6, -5457.3, -1.2)),
                            **v3("target_r", RT), **v3("target_v", VT), "k_n": 0.1},
@@ -70,9 +73,13 @@ CASES = {
 
 def check_nontrivial(model, ref):
     """Assert that the fmpy reference run ``ref`` ({name: [values]}) of ``model`` is not trivial."""
-    if model in ("KeplerOrbit", "CowellJ2Orbit"):
+    if model in ("KeplerOrbit", "CowellJ2Orbit", "PerturbedOrbit"):
         r = np.array([ref[f"r[{k}]"] for k in (1, 2, 3)])
         assert np.linalg.norm(r[:, -1] - r[:, 0]) > 1e6          # moved along the orbit
+    if model == "PerturbedOrbit":                                # drag and SRP on (areas 1 m2)
+        assert ref["density"][-1] > 1e-12
+        assert all(np.linalg.norm([ref[f"{f}[{k}]"][-1] for k in (1, 2, 3)]) > 1e-9
+                   for f in ("accel_drag", "accel_srp"))
     elif model == "WheelRigidBody":
         hw = np.array([ref[f"h_wheel[{k}]"] for k in (1, 2, 3)])
         # h_a = I_s ω_s0 + ∫ g_a: the wheel torque input was applied (100 s of 1e-3 N·m on wheel 1)
