@@ -68,10 +68,11 @@ OMEGA_EARTH = 7.292115e-5
 P_SRP_1AU = 4.56e-6
 #: [rad] mean obliquity of the ecliptic at J2000, 23.439291° (Vallado §3.7, IAU-76/FK5 at T = 0).
 OBLIQUITY_J2000 = math.radians(23.439291)
-#: [-] the ecliptic pole in an equatorial frame N (x to the equinox): (0, −sin ε, cos ε).
-ECLIPTIC_POLE = (0.0, -math.sin(OBLIQUITY_J2000), math.cos(OBLIQUITY_J2000))
-#: [rad/s] the Sun's mean apparent motion: 2π per tropical year of 365.24219 days.
-SUN_RATE = 2.0 * math.pi / (365.24219 * 86400.0)
+#: [-] the ecliptic pole in an equatorial frame N (x to the equinox): (0, −sin ε, cos ε), to 12
+#: digits (a start value in modelDescription.xml keeps the same digits).
+ECLIPTIC_POLE = (0.0, round(-math.sin(OBLIQUITY_J2000), 12), round(math.cos(OBLIQUITY_J2000), 12))
+#: [rad/s] the Sun's mean apparent motion: 2π per tropical year of 365.24219 days (to 12 digits).
+SUN_RATE = float(f"{2.0 * math.pi / (365.24219 * 86400.0):.12g}")
 
 _ZERO: Vec3 = (0.0, 0.0, 0.0)
 

@@ -143,7 +143,8 @@ def test_drag_work_equals_energy_loss():
 def test_sun_direction_turns_along_the_ecliptic():
     p = _model(sun_dir0=(2.0, 0.0, 0.0), sun_pole=P.ECLIPTIC_POLE, sun_rate=P.SUN_RATE)
     eps = math.radians(23.439291)
-    quarter = 0.25 * 365.24219 * 86400.0
+    assert P.SUN_RATE == pytest.approx(2 * math.pi / (365.24219 * 86400.0), rel=1e-11)   # tropical year
+    quarter = 0.5 * math.pi / P.SUN_RATE                       # a quarter turn of the model's Sun
     assert np.allclose(P.sun_direction(0.0, p), (1.0, 0.0, 0.0), atol=1e-16)
     # a quarter year after the March equinox the Sun is at ecliptic longitude 90°: (0, cos ε, sin ε)
     assert np.allclose(P.sun_direction(quarter, p), (0.0, math.cos(eps), math.sin(eps)), atol=1e-12)

@@ -25,7 +25,7 @@ pytestmark = [pytest.mark.fmus, pytest.mark.xdist_group("alternatives")]
 
 #: every model of the registry that is not the paper's for its role
 ALTERNATIVES = {m.name: m.role for m in MODELS.values() if not m.paper}
-NEEDED = ("CowellJ2Orbit", "MRPFeedbackController", "KeplerOrbit", "LyapunovMRPController", "WheelRigidBody")
+NEEDED = ("CowellJ2Orbit", "PerturbedOrbit", "MRPFeedbackController", "KeplerOrbit", "LyapunovMRPController", "WheelRigidBody")
 PERIOD = 2.0 * math.pi * math.sqrt(TARGET[0] ** 3 / MU)
 
 

@@ -13,6 +13,7 @@ EXPECTED_BASE = {
     "m2/s3": dict(m=2, s=-3), "1/s3": dict(s=-3), "s": dict(s=1), "rad": dict(rad=1),
     "rad/s": dict(rad=1, s=-1), "kg": dict(kg=1), "kg.m2": dict(kg=1, m=2),
     "N.m": dict(kg=1, m=2, s=-2), "N.m.s": dict(kg=1, m=2, s=-1), "N": dict(kg=1, m=1, s=-2),
+    "m2": dict(m=2), "kg/m3": dict(kg=1, m=-3), "N/m2": dict(kg=1, m=-1, s=-2),
 }
 
 
