@@ -9,21 +9,29 @@ from orbatt_fmi import PortSlave
 class WheelRigidBody(PortSlave):
     PORTS = PORTS["WheelRigidBody"]
     MODEL_DESCRIPTION = DESCRIPTIONS["WheelRigidBody"]
-    LAZY_OUTPUTS = ("wheel_speed", "h_inertial")
+    LAZY_OUTPUTS = ("wheel_speed", "h_inertial", "wheel_torque_applied")
 
     def setup(self):
         check_parameters("WheelRigidBody", self.PORTS, self.v)
         self.body = attitude.make_wheel_body(self.mat("inertia"), self.vec("wheel_inertia"),
                                              self.mat("wheel_axis"))
         self.max_substep = self.v[self.index["max_substep"]]
+        self.speed_max = self.v[self.index["wheel_speed_max"]]
+        self.applied = (0.0, 0.0, 0.0)
         self.sigma = to_short(self.vec("sigma0"))
         self.h_b, self.h_a = attitude.initial_momenta(self.body, self.vec("omega0"), self.vec("wheel_speed0"))
         self._publish()
 
     def advance(self, t, h):
+        g_a, g_e = self.vecs("wheel_torque", "ext_torque")
+        h_a0 = self.h_a
         self.sigma, self.h_b, self.h_a = attitude.integrate(
-            self.body, self.sigma, self.h_b, self.h_a, *self.vecs("wheel_torque", "ext_torque"),
-            h, self.max_substep)
+            self.body, self.sigma, self.h_b, self.h_a, g_a, g_e, h, self.max_substep, self.speed_max)
+        if self.speed_max > 0.0 and h > 0.0:
+            a, b = self.h_a, h_a0
+            self.applied = ((a[0] - b[0]) / h, (a[1] - b[1]) / h, (a[2] - b[2]) / h)
+        else:
+            self.applied = g_a
         self._publish()
 
     def _publish(self):
@@ -33,3 +41,4 @@ class WheelRigidBody(PortSlave):
     def compute_lazy(self):
         self.put("wheel_speed", attitude.wheel_speeds(self.body, self.h_a, self.omega))
         self.put("h_inertial", attitude.inertial_momentum(self.sigma, self.h_b))
+        self.put("wheel_torque_applied", self.applied)

@@ -253,9 +253,46 @@ def rk4_step(body: WheelBody, sigma: VecLike, h_b: VecLike, h_a: VecLike, g_a: V
     return (n0, n1, n2), hb, (e0, e1, e2)
 
 
+def limit_wheel_torque(body: WheelBody, h_b: VecLike, h_a: VecLike, g_a: VecLike, dt: float,
+                       speed_max: float) -> Vec3:
+    """[N m] the motor torques g_a with each cut so that its wheel does not pass ±speed_max over dt.
+
+    A wheel at or beyond the limit gets no torque that would speed it up further; one
+    below it gets at most the torque that brings it to the limit in dt, from its
+    speed ω_s = I_s⁻¹ h_a − Aᵀω at the start (ḣ_a = g_a, the body's reaction AᵀΔω
+    neglected: it is I_s/J, here 0.3 %, of the change). Torques that slow a wheel pass.
+
+    Parameters
+    ----------
+    body : WheelBody
+    h_b, h_a : sequence of 3 float
+        [N m s] system and wheel momenta at the start of the interval.
+    g_a : sequence of 3 float
+        [N m] commanded motor torques.
+    dt : float
+        [s] interval, > 0.
+    speed_max : float
+        [rad/s] largest wheel speed relative to the body, > 0.
+    """
+    ws = wheel_speeds(body, h_a, body_rate(body, h_b, h_a))
+    out = []
+    for j in range(3):
+        g, room = g_a[j], body.wheel_inertia[j] / dt
+        if g > 0.0:
+            g = min(g, max(0.0, room * (speed_max - ws[j])))
+        elif g < 0.0:
+            g = max(g, min(0.0, room * (-speed_max - ws[j])))
+        out.append(g)
+    return (out[0], out[1], out[2])
+
+
 def integrate(body: WheelBody, sigma: VecLike, h_b: VecLike, h_a: VecLike, g_a: VecLike, g_e: VecLike,
-              dt: float, max_substep: float) -> tuple[Vec3, Vec3, Vec3]:
+              dt: float, max_substep: float, wheel_speed_max: float = 0.0) -> tuple[Vec3, Vec3, Vec3]:
     """Advance the state by dt [s] in equal RK4 substeps no longer than max_substep [s].
+
+    ``wheel_speed_max`` [rad/s] > 0 limits the wheel speeds: before each substep the
+    torques are cut by :func:`limit_wheel_torque` (0: no limit, the torques as given).
+    The torque actually applied over dt is (h_a(end) − h_a(start))/dt.
 
     Returns
     -------
@@ -267,9 +304,15 @@ def integrate(body: WheelBody, sigma: VecLike, h_b: VecLike, h_a: VecLike, g_a: 
         return (sigma[0], sigma[1], sigma[2]), (h_b[0], h_b[1], h_b[2]), (h_a[0], h_a[1], h_a[2])
     n = max(1, int(math.ceil(dt / max_substep - 1e-9)))
     h = dt / n
-    s, hb, ha = rk4_step(body, sigma, h_b, h_a, g_a, g_e, h)
-    for _ in range(n - 1):
-        s, hb, ha = rk4_step(body, s, hb, ha, g_a, g_e, h)
+    if wheel_speed_max > 0.0:
+        s, hb, ha = (sigma[0], sigma[1], sigma[2]), (h_b[0], h_b[1], h_b[2]), (h_a[0], h_a[1], h_a[2])
+        for _ in range(n):
+            g = limit_wheel_torque(body, hb, ha, g_a, h, wheel_speed_max)
+            s, hb, ha = rk4_step(body, s, hb, ha, g, g_e, h)
+    else:
+        s, hb, ha = rk4_step(body, sigma, h_b, h_a, g_a, g_e, h)
+        for _ in range(n - 1):
+            s, hb, ha = rk4_step(body, s, hb, ha, g_a, g_e, h)
     # one sum is non-finite when any term is; the full check only then (or on overflow)
     if not math.isfinite(sum(s) + sum(hb) + sum(ha)) and not (
             all_finite(s) and all_finite(hb) and all_finite(ha)):

@@ -137,6 +137,9 @@ WHEEL_RIGID_BODY = (
     + vector("h_wheel", "output", "N.m.s", "wheel axial angular momentum h_a")
     + vector("wheel_speed", "output", "rad/s", "wheel speed omega_s relative to the body")
     + vector("h_inertial", "output", "N.m.s", "system angular momentum in N, [NB] h_B")
+    # issue 21 point 4, after the paper's ports (their value references stay)
+    + scalar("wheel_speed_max", "parameter", "rad/s", "largest wheel speed relative to the body: motor torque is cut as a wheel reaches it (0 = no limit)", 0.0)
+    + vector("wheel_torque_applied", "output", "N.m", "motor torque applied to wheel over the last step (wheel_torque, cut at the speed limit)")
 )
 
 LYAPUNOV_MRP_CONTROLLER = (
@@ -297,11 +300,13 @@ MODELS = {m.name: m for m in (
     ModelSpec("WheelRigidBody", "attitude", WHEEL_RIGID_BODY, paper=True, description=(
         "Rigid spacecraft with three momentum wheels (Hall, Tsiotras & Shen; "
         "Lennox 2003 eqs. 19-27), MRP attitude with shadow-set switching, RK4."),
-              ranges={**_WHEELS, "max_substep": positive("s")}, unit_columns=_AXES,
+              ranges={**_WHEELS, "max_substep": positive("s"), "wheel_speed_max": non_negative("rad/s")},
+              unit_columns=_AXES,
               equations=(
         'J = I − A I_s Aᵀ, ω = J⁻¹(h_B − A h_a)',
         'ḣ_B = h_B × ω + g_e, ḣ_a = g_a, σ̇ = ¼[(1−σ²)I₃ + 2[σ̃] + 2σσᵀ]ω',
         'ω_s = I_s⁻¹ h_a − Aᵀω; RK4 substeps ≤ max_substep, shadow set |σ| ≤ 1 after each',
+        'wheel_speed_max > 0: before each substep g_a,j is cut so that |ω_s,j| does not pass the limit; applied torque = Δh_a/h',
               )),
     ModelSpec("LyapunovMRPController", "controller", LYAPUNOV_MRP_CONTROLLER, paper=True,
               description=(

@@ -96,6 +96,10 @@ def _check_attitude(sc: Scenario, bad: Refuser) -> None:
     if not abs(np.linalg.det(np.array(a.wheel_axis))) > 1e-6:
         bad("attitude", "wheel_axis", "the three wheel spin axes must be linearly independent "
                                       "(the controller inverts A)")
+    lim = a.wheel_speed_max_rad_s
+    if lim > 0.0 and max(abs(x) for x in a.wheel_speed0_rad_s) > lim:
+        bad("attitude", "wheel_speed0_rad_s", f"{list(a.wheel_speed0_rad_s)} rad/s has a wheel faster than "
+                                              f"attitude.wheel_speed_max_rad_s = {lim:g} rad/s")
     try:
         make_wheel_body(a.inertia_kg_m2, a.wheel_inertia_kg_m2, a.wheel_axis, need_axis_inverse=True)
     except CoreError as exc:

@@ -114,8 +114,11 @@ def role_parameters(sc: Scenario, instance: str) -> dict[str, Any]:
     common = {**_mat("inertia", a.inertia_kg_m2), **_vec("wheel_inertia", a.wheel_inertia_kg_m2),
               **_mat("wheel_axis", a.wheel_axis)}
     if instance == "attitude":
-        return {**common, **_vec("sigma0", a.sigma0), **_vec("omega0", a.omega0_rad_s),
-                **_vec("wheel_speed0", a.wheel_speed0_rad_s), "max_substep": a.max_substep_s}
+        out = {**common, **_vec("sigma0", a.sigma0), **_vec("omega0", a.omega0_rad_s),
+               **_vec("wheel_speed0", a.wheel_speed0_rad_s), "max_substep": a.max_substep_s}
+        if a.wheel_speed_max_rad_s > 0.0:        # only when set: attitude FMUs without it are not told
+            out["wheel_speed_max"] = a.wheel_speed_max_rad_s
+        return out
     c = sc.controller
     return {**common, "k1": c.k1_N_m, "k2": c.k2_N_m_s, "torque_max": c.torque_max_N_m,
             "saturate": c.saturate}

@@ -167,6 +167,8 @@ class AttitudeConfig:
     omega0_rad_s: Vec3 = quantity((0.0, 0.0, 0.0), "rad/s", ge=-MAX_BODY_RATE, le=MAX_BODY_RATE)
     wheel_speed0_rad_s: Vec3 = quantity((0.0, 0.0, 0.0), "rad/s", ge=-MAX_WHEEL_SPEED, le=MAX_WHEEL_SPEED)
     max_substep_s: float = quantity(0.5, "s", **_POS)
+    # issue 21 point 4: wheel speed limit, the motor torque cut as a wheel reaches it (0 = no limit)
+    wheel_speed_max_rad_s: float = quantity(0.0, "rad/s", ge=0.0, le=MAX_WHEEL_SPEED)
 
 
 @dataclass(frozen=True)

@@ -140,6 +140,8 @@ class CoreAttitudeLoop:
         self.wheel_torque = ZERO3
         self.k1, self.k2, self.torque_max, self.saturate = c.k1_N_m, c.k2_N_m_s, c.torque_max_N_m, c.saturate
         self.max_substep = a.max_substep_s
+        self.speed_max = a.wheel_speed_max_rad_s
+        self.applied = ZERO3
 
     @property
     def h_wheel(self) -> Vec3:
@@ -158,12 +160,21 @@ class CoreAttitudeLoop:
     def attitude_error(self) -> float:
         return self._control().attitude_error
 
+    def wheels(self) -> tuple[Vec3, Vec3]:
+        return att_core.wheel_speeds(self.body, self.h_a, self.omega), self.applied
+
     def step(self, t: float, h: float) -> None:
         g = self._control().wheel_torque
+        h_a0 = self.h_a
         self.sigma, self.h_b, self.h_a = att_core.integrate(self.body, self.sigma, self.h_b, self.h_a, g,
-                                                            ZERO3, h, self.max_substep)
+                                                            ZERO3, h, self.max_substep, self.speed_max)
         self.omega = att_core.body_rate(self.body, self.h_b, self.h_a)
         self.wheel_torque = g
+        if self.speed_max > 0.0 and h > 0.0:        # as the WheelRigidBody slave computes it
+            a, b = self.h_a, h_a0
+            self.applied = ((a[0] - b[0]) / h, (a[1] - b[1]) / h, (a[2] - b[2]) / h)
+        else:
+            self.applied = g
 
 
 class CoreGate:

@@ -111,6 +111,7 @@ class FMIAttitudeLoop:
         self._torque, self._state = torque.buffer, state.buffer
         self._ctrl_ref = controller.setter(_v3("sigma_ref"))
         self._ctrl_status = controller.getter(["attitude_error", "slew_time"])
+        self._wheels: Optional[Callable[[], Sequence[float]]] = None
         self._unpack(state())
         self.wheel_torque = ZERO3
 
@@ -119,6 +120,12 @@ class FMIAttitudeLoop:
         self.sigma = (y[i], y[i + 1], y[i + 2])
         self.omega = (y[j], y[j + 1], y[j + 2])
         self.h_wheel = (y[k], y[k + 1], y[k + 2])
+
+    def wheels(self) -> tuple[Vec3, Vec3]:
+        if self._wheels is None:          # made on first use: only runs that record them ask
+            self._wheels = self.att.getter(_v3("wheel_speed") + _v3("wheel_torque_applied"))
+        y = self._wheels()
+        return (y[0], y[1], y[2]), (y[3], y[4], y[5])
 
     def set_reference(self, sigma_ref: VecLike) -> None:
         self._ctrl_ref(sigma_ref)

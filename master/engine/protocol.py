@@ -63,6 +63,10 @@ class AttitudeLoop(Protocol):
     def wheel_torque(self) -> Vec3:
         """[N·m] wheel torques over the last step."""
 
+    def wheels(self) -> tuple[Vec3, Vec3]:
+        """([rad/s] wheel speeds relative to the body, [N·m] torques applied over the last step)
+        — the applied torque is the commanded one cut at the wheel speed limit."""
+
     def set_reference(self, sigma_ref: Vec3) -> None:
         """Give the controller its desired attitude σ_R/N."""
 

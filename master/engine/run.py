@@ -214,7 +214,7 @@ def _recorder(sc: Scenario, system: System, folder: OutputFolder) -> Recorder:
         offsets = tuple(g[k] for k in ("offset_a", "offset_e", "offset_i", "offset_raan",
                                        "offset_argp", "offset_theta"))
     return Recorder(folder.path, system.orbits is not None, system.attitude is not None, sc.spacecraft.mass_kg,
-                    offsets=offsets, folder=folder)
+                    offsets=offsets, folder=folder, wheel_speed_max=sc.attitude.wheel_speed_max_rad_s)
 
 
 def _close_manifest(manifest: dict[str, Any], sc: Scenario, rec: Optional[Recorder], outcome: Optional[Outcome],
@@ -248,4 +248,7 @@ def _summary(sc: Scenario, rec: Recorder, outcome: Outcome, wall: float) -> dict
     }
     if rec.has_orbits:
         summary.update(rec.convergence.summary(target_period(sc)))
+    if rec.wheel_limit:
+        summary["max_wheel_speed_rad_s"] = rec.max_wheel_speed
+        summary["rows_at_wheel_speed_limit"] = rec.limited_rows
     return summary

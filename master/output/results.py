@@ -39,6 +39,9 @@ ORBIT_COLUMNS = ["rel_pos_radial_m", "rel_pos_along_m", "rel_pos_cross_m", "slot
 ATTITUDE_COLUMNS = ["sigma[1]", "sigma[2]", "sigma[3]", "omega[1]", "omega[2]", "omega[3]",
                     "wheel_torque[1]", "wheel_torque[2]", "wheel_torque[3]",
                     "h_wheel[1]", "h_wheel[2]", "h_wheel[3]", "attitude_error_deg"]
+#: with a wheel speed limit (attitude.wheel_speed_max_rad_s > 0): the wheels as they are
+WHEEL_COLUMNS = ["wheel_speed[1]", "wheel_speed[2]", "wheel_speed[3]",
+                 "wheel_torque_applied[1]", "wheel_torque_applied[2]", "wheel_torque_applied[3]"]
 EVENT_COLUMNS = ["time", "event", "pointing_error_deg", "slew_time_s"]
 
 EVENTS = ("slew_start", "check_pass", "check_fail", "fire_start", "fire_end", "coast")
@@ -163,16 +166,22 @@ class Recorder:
 
     def __init__(self, out_dir: Union[str, Path], has_orbits: bool, has_attitude: bool, mass_kg: float = 1.0,
                  flush_every: int = 200, offsets: Sequence[float] = (0.0,) * 6,
-                 converged_below_m: float = CONVERGED_M, folder: Optional[OutputFolder] = None) -> None:
+                 converged_below_m: float = CONVERGED_M, folder: Optional[OutputFolder] = None,
+                 wheel_speed_max: float = 0.0) -> None:
         self.dir = Path(out_dir)
         if folder is None:
             self.dir.mkdir(parents=True, exist_ok=True)
         self.has_orbits, self.has_attitude = has_orbits, has_attitude
         self.mass = mass_kg
         self.offsets = tuple(offsets)
+        self.wheel_limit = has_attitude and wheel_speed_max > 0.0
+        self.wheel_speed_max = wheel_speed_max
+        #: [rad/s] largest |wheel speed| recorded; rows with a wheel within 0.1 % of the limit (wheel limit only)
+        self.max_wheel_speed, self.limited_rows = 0.0, 0
         self.columns = ["time"] + (ORBIT_COLUMNS if has_orbits else []) \
             + (ATTITUDE_COLUMNS if has_attitude else []) \
-            + (["pointing_error_deg"] if has_orbits and has_attitude else [])
+            + (["pointing_error_deg"] if has_orbits and has_attitude else []) \
+            + (WHEEL_COLUMNS if self.wheel_limit else [])
         # with an OutputFolder: new files created exclusively, never through a symlink
         # line-buffered: every row is in the file when written (a crash loses no written row)
         def new(name: str) -> IO[str]:
@@ -219,6 +228,11 @@ class Recorder:
             vals.append(_deg_cell(attitude_error))
         if self.has_orbits and self.has_attitude:
             vals.append(_deg_cell(pointing_error))
+        if self.wheel_limit and attitude is not None:
+            speed, applied = attitude.wheels()
+            vals += [f"{x:.8g}" for x in speed] + [f"{x:.8g}" for x in applied]
+            self.max_wheel_speed = max(self.max_wheel_speed, *(abs(x) for x in speed))
+            self.limited_rows += any(abs(x) >= 0.999 * self.wheel_speed_max for x in speed)
         try:
             self._w.writerow(vals)
         except OSError as exc:
