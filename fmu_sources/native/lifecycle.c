@@ -3,7 +3,7 @@
  *
  * Why this exists
  * ---------------
- * pythonfmu 0.7.0's export library (shipped next to this file as
+ * 1. The exit-time fault. pythonfmu 0.7.0's export library (shipped next to this file as
  * binaries/linux64/libpythonfmu-export.so, unchanged) keeps the embedded interpreter's
  * state in a namespace-scope std::shared_ptr<PyState> and resets it from an
  * __attribute__((destructor)) function, finalizePythonInterpreter (upstream PR
@@ -15,15 +15,52 @@
  * ... by _dl_fini") that aborts some hosts with "free(): corrupted unsorted chunks"
  * (upstream issue NTNU-IHB/PythonFMU#228, second symptom, open).
  *
+ * 2. A host without Python. pythonfmu's export library has the Python C API as undefined
+ * symbols: it loads only into a process that already has libpython in its global scope
+ * (upstream NTNU-IHB/PythonFMU#192, #202, #184, #110; our issue 19). This library has no
+ * Python symbol at link time at all, so it always loads, and finds a Python itself.
+ *
  * What this library does
  * ----------------------
- * It forwards every FMI 2.0 co-simulation function to the export library, which it loads
- * (by full path, from its own folder) on first use. Right after that load it registers an
- * exit handler. Exit handlers run last-registered-first, so this one runs before the
- * export library's static destructors: it calls finalizePythonInterpreter() while the
- * shared_ptr is alive, which empties it (and finalises the interpreter when the export
- * library started it, i.e. in a C host with no instance left). The static destructor
- * and the later _dl_fini call then find an empty pointer and do nothing.
+ * At the first fmi2Instantiate it makes sure the process has a CPython >= 3.10 (the stable
+ * ABI floor of the fast path below), in this order (docs/other_tools.md says the same):
+ *
+ *   0. the host's own Python: Py_IsInitialized reachable in the process's global scope
+ *      (fmpy, ecospy, libcosimpy, our master; or a libpython the user preloaded). Used as is.
+ *   1. ORBATT_FMU_PYTHON: a python executable (asked as in 4) or a libpython path. When set
+ *      it is the only candidate: a wrong override is reported, never silently replaced.
+ *   2. the Python that built the FMU, recorded by `orbatt build` in resources/orbatt-python.txt
+ *      (library=, home=, version= lines).
+ *   3. the system's libpython3.X.so.1.0: X of the build first, then 3.20 down to 3.10, by
+ *      soname (the dynamic loader's search: LD_LIBRARY_PATH, ld.so.cache, /lib, /usr/lib)
+ *      and then in the usual folders the cache may lack (SYSTEM_LIBRARY_DIRS).
+ *   4. the python3 on PATH, asked (python3 -I -S) for sysconfig's LIBDIR, INSTSONAME and
+ *      LDLIBRARY and for sys.base_prefix.
+ *
+ * A candidate is opened RTLD_LOCAL first and checked (Py_GetVersion, callable before
+ * initialisation: >= 3.10; its standard library present: <home>/lib/python3.X/encodings),
+ * and only then made global (RTLD_NOLOAD | RTLD_GLOBAL), so that a rejected library never
+ * lends its symbols to anything. The interpreter is then initialised here (see
+ * start_interpreter for why with Py_SetPythonHome), its GIL released, and only after that
+ * is pythonfmu's export library loaded (by full path, from this library's folder): its
+ * PyState sees Py_IsInitialized() true and neither initialises nor finalises Python.
+ *
+ * When no candidate works, or the slave cannot be created, fmi2Instantiate returns NULL and
+ * the host's logger gets one message: every candidate tried and why it failed, and the
+ * override variable. Nothing here aborts: the one fatal path of CPython's initialisation
+ * (no standard library: "No module named 'encodings'") is checked for before it is taken.
+ *
+ * The interpreter this library starts is never finalised: at exit the host's own exit
+ * handlers and other libraries' destructors run in an order nobody controls, and Py_Finalize
+ * there would run Python code (atexit, the collection of every object, numpy's teardown)
+ * amid them: the class of exit-time fault this file exists to avoid. The OS takes the memory.
+ *
+ * Right after loading the export library this library registers an exit handler. Exit
+ * handlers run last-registered-first, so this one runs before the export library's static
+ * destructors: it calls finalizePythonInterpreter() while the shared_ptr is alive, which
+ * empties it (pythonfmu's PyState finalises Python only when it started it, i.e. never
+ * once this library has). The static destructor and the later _dl_fini call then find an
+ * empty pointer and do nothing.
  *
  * This library is linked with -z nodelete: like the export library it is never unmapped,
  * so its exit handler runs once, at process exit, never at dlclose (finalising the
@@ -45,28 +82,53 @@
  * (fmi2LastSuccessfulTime) answers for the fast fmi2DoStep. Every other function, and every
  * call of a slave that is not an orbatt one, is forwarded. ORBATT_FMU_FAST_PATH=0 at
  * fmi2Instantiate forwards everything. The component the host holds is ours, holding
- * pythonfmu's. Built against the stable ABI (Python 3.10 and later) when Python.h is
- * there; without it (-DORBATT_NO_FAST_PATH) every call is forwarded.
+ * pythonfmu's. The Python C API functions it calls are the stable ABI's (3.10 and later),
+ * taken by dlsym from the Python in use into the table `py` below, so no Python header is
+ * needed to build this file and no Python symbol is needed to load it.
  *
  * Built by `orbatt build` (master/fmi/build.py) with the system C compiler against the
- * FMI 2.0 headers shipped with fmpy and the Python headers of the Python that builds.
+ * FMI 2.0 headers shipped with fmpy.
  */
 #define _GNU_SOURCE
-#ifndef ORBATT_NO_FAST_PATH
-#define PY_SSIZE_T_CLEAN
-#define Py_LIMITED_API 0x030A0000      /* the stable ABI: one binary for Python 3.10 and later */
-#include <Python.h>
-#endif
 #include <dlfcn.h>
+#include <errno.h>
+#include <fcntl.h>
 #include <limits.h>
 #include <pthread.h>
+#include <spawn.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <sys/types.h>
+#include <sys/wait.h>
+#include <unistd.h>
+#include <wchar.h>
 
 #include "fmi2Functions.h"
 
+/* Every text here is built by snprintf into a fixed buffer: a path longer than PATH_MAX cannot
+ * be opened anyway, and a message cut at 8 KB still names the first candidates. */
+#pragma GCC diagnostic ignored "-Wformat-truncation"
+
 #define EXPORT_LIBRARY "libpythonfmu-export.so"
+#define OVERRIDE_VARIABLE "ORBATT_FMU_PYTHON"
+#define BUILD_RECORD "orbatt-python.txt"        /* in resources/, written by orbatt build */
+#define MIN_MINOR 10                            /* CPython 3.10: the stable ABI used below */
+#define MAX_MINOR 20                            /* highest libpython3.X.so.1.0 soname tried */
+
+/* Folders a libpython may be in without being in ld.so.cache (ldconfig not run after a
+ * `make install` into /usr/local, or a distribution's multiarch folder on another layout). */
+#if defined(__x86_64__)
+#define MULTIARCH "x86_64-linux-gnu"
+#elif defined(__aarch64__)
+#define MULTIARCH "aarch64-linux-gnu"
+#else
+#define MULTIARCH ""
+#endif
+static const char *const SYSTEM_LIBRARY_DIRS[] = {
+    "/usr/local/lib", "/usr/local/lib64", "/usr/lib/" MULTIARCH, "/usr/lib64", "/usr/lib", NULL};
 
 /* The forwarded functions: X(name) for every FMI 2.0 co-simulation function. */
 #define FMI2_CS_FUNCTIONS(X) \
@@ -84,23 +146,552 @@
 #define DECLARE_POINTER(name) static name##TYPE *p_##name;
 FMI2_CS_FUNCTIONS(DECLARE_POINTER)
 
-/* Like the export library, this library takes the Python C API from the host process. The
- * address below is bound when the host loads this library (a data relocation, resolved even
- * under RTLD_LAZY): a host without Python in its process cannot load the FMU's binary and
- * says so ("undefined symbol: Py_IsInitialized"), instead of running with instances that
- * failed to instantiate (ecos, for one, would go on and write zeros). */
-#ifdef ORBATT_NO_FAST_PATH
-extern int Py_IsInitialized(void);
-#endif
-__attribute__((used)) static int (*const needs_python_in_host)(void) = Py_IsInitialized;
+/* ------------------------------------------------------------------------------------------
+ * The Python C API, by dlsym. Only pointers to Python objects cross this file (PyObject is
+ * opaque here), and every function is of the stable ABI, whose signatures are fixed since
+ * 3.2 (Py_IncRef/Py_DecRef instead of the header's inline reference counting, which would
+ * tie this file to one version's object layout).
+ * ------------------------------------------------------------------------------------------ */
+typedef struct _object PyObject;
+typedef struct _ts PyThreadState;
+typedef ssize_t Py_ssize_t;
+typedef int PyGILState_STATE;           /* an enum in Python.h: int-sized */
+
+#define PY_API(X) \
+    X(int, Py_IsInitialized, (void)) \
+    X(const char *, Py_GetVersion, (void)) \
+    X(PyGILState_STATE, PyGILState_Ensure, (void)) \
+    X(void, PyGILState_Release, (PyGILState_STATE)) \
+    X(PyObject *, PyImport_ImportModule, (const char *)) \
+    X(PyObject *, PyObject_CallMethod, (PyObject *, const char *, const char *, ...)) \
+    X(PyObject *, PyObject_CallFunctionObjArgs, (PyObject *, ...)) \
+    X(PyObject *, PyObject_GetAttr, (PyObject *, PyObject *)) \
+    X(PyObject *, PyObject_Str, (PyObject *)) \
+    X(int, PyObject_IsTrue, (PyObject *)) \
+    X(void, Py_DecRef, (PyObject *)) \
+    X(void, PyErr_Clear, (void)) \
+    X(PyObject *, PyErr_Occurred, (void)) \
+    X(void, PyErr_Fetch, (PyObject **, PyObject **, PyObject **)) \
+    X(PyObject *, PyUnicode_InternFromString, (const char *)) \
+    X(const char *, PyUnicode_AsUTF8AndSize, (PyObject *, Py_ssize_t *)) \
+    X(PyObject *, PyTuple_New, (Py_ssize_t)) \
+    X(int, PyTuple_SetItem, (PyObject *, Py_ssize_t, PyObject *)) \
+    X(PyObject *, PyList_New, (Py_ssize_t)) \
+    X(Py_ssize_t, PyList_Size, (PyObject *)) \
+    X(PyObject *, PyList_GetItem, (PyObject *, Py_ssize_t)) \
+    X(int, PyList_SetItem, (PyObject *, Py_ssize_t, PyObject *)) \
+    X(PyObject *, PyLong_FromUnsignedLong, (unsigned long)) \
+    X(PyObject *, PyFloat_FromDouble, (double)) \
+    X(double, PyFloat_AsDouble, (PyObject *)) \
+    X(void, Py_InitializeEx, (int)) \
+    X(PyThreadState *, PyEval_SaveThread, (void))
+
+#define PY_DECLARE(ret, name, args) ret (*name) args;
+static struct {
+    PY_API(PY_DECLARE)
+    PyObject *none;                      /* Py_None (the data symbol _Py_NoneStruct) */
+    void (*set_home)(const wchar_t *);   /* Py_SetPythonHome: 3.10 to 3.15, NULL after */
+} py;
+static int have_fast_api;                /* every function of PY_API resolved */
+
+#define Py_XDECREF(o) py.Py_DecRef(o)    /* Py_DecRef accepts NULL */
+#define Py_DECREF(o) py.Py_DecRef(o)
+#define Py_CLEAR(o) do { PyObject *tmp_ = (o); (o) = NULL; py.Py_DecRef(tmp_); } while (0)
+
+#define PY_RESOLVE(ret, name, args) \
+    if (!(*(void **)&py.name = dlsym(scope, #name)) && !missing) missing = #name;
+
+/* Take the API from `scope` (RTLD_DEFAULT or a libpython handle); the first missing name or NULL. */
+static const char *resolve_python_api(void *scope)
+{
+    const char *missing = NULL;
+    PY_API(PY_RESOLVE)
+    py.none = dlsym(scope, "_Py_NoneStruct");
+    if (!py.none && !missing)
+        missing = "_Py_NoneStruct";
+    *(void **)&py.set_home = dlsym(scope, "Py_SetPythonHome");
+    have_fast_api = missing == NULL;
+    return missing;
+}
 
 typedef void finalize_fn(void);
 static finalize_fn *p_finalize;
 
-static pthread_once_t load_once = PTHREAD_ONCE_INIT;
+static pthread_mutex_t load_lock = PTHREAD_MUTEX_INITIALIZER;
+static int load_tried;                /* the search below ran (once per process) */
 static int loaded;                    /* 1 when every pointer above is set */
-static char load_error[PATH_MAX + 256];
+static char load_error[8192];         /* why not, naming every candidate tried */
+static char python_used[2 * PATH_MAX + 200];   /* which Python runs the slaves, for messages */
 
+/* ------------------------------------------------------------------------------------------
+ * Finding a Python
+ * ------------------------------------------------------------------------------------------ */
+/* What was tried: the one message the host's logger gets when nothing works. */
+static char tried[6144];
+
+static void note(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
+static void note(const char *fmt, ...)
+{
+    size_t used = strlen(tried);
+    if (used + 8 >= sizeof tried)
+        return;
+    if (used)
+        used += (size_t)snprintf(tried + used, sizeof tried - used, "; ");
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(tried + used, sizeof tried - used, fmt, ap);
+    va_end(ap);
+}
+
+static int is_file(const char *path)
+{
+    struct stat st;
+    return path && *path && stat(path, &st) == 0 && S_ISREG(st.st_mode);
+}
+
+static int is_dir(const char *path)
+{
+    struct stat st;
+    return stat(path, &st) == 0 && S_ISDIR(st.st_mode);
+}
+
+/* Does `home` hold the standard library of Python 3.`minor` (what Py_Initialize imports
+ * first, "encodings", and aborts the process without)? As a folder, bytecode only, or zip. */
+static int has_stdlib(const char *home, int minor)
+{
+    char p[PATH_MAX];
+    snprintf(p, sizeof p, "%s/lib/python3.%d/encodings/__init__.py", home, minor);
+    if (is_file(p))
+        return 1;
+    snprintf(p, sizeof p, "%s/lib/python3.%d/encodings/__init__.pyc", home, minor);
+    if (is_file(p))
+        return 1;
+    snprintf(p, sizeof p, "%s/lib/python3%d.zip", home, minor);
+    return is_file(p);
+}
+
+/* The installation a libpython belongs to: the first of its folder and the two above it
+ * that has the standard library (pyenv: <prefix>/lib/libpython3.X.so; Debian:
+ * /usr/lib/x86_64-linux-gnu/libpython3.X.so.1.0 with the library in /usr/lib/python3.X). */
+static int home_of_library(const char *library, int minor, char *home, size_t size)
+{
+    char real[PATH_MAX];
+    if (!realpath(library, real))
+        snprintf(real, sizeof real, "%s", library);
+    for (int up = 0; up < 3; up++) {
+        char *slash = strrchr(real, '/');
+        if (!slash || slash == real)
+            return 0;
+        *slash = '\0';
+        if (has_stdlib(real, minor)) {
+            snprintf(home, size, "%s", real);
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* UTF-8 to wchar_t (UTF-32 on Linux) for Py_SetPythonHome; 0 on invalid input. Written out
+ * rather than Py_DecodeLocale, which the documentation allows only after pre-initialisation. */
+static int utf8_to_wide(const char *s, wchar_t *out, size_t size)
+{
+    size_t n = 0;
+    const unsigned char *u = (const unsigned char *)s;
+    while (*u) {
+        unsigned int c = *u++, extra = c < 0x80 ? 0 : c >= 0xF0 ? 3 : c >= 0xE0 ? 2 : c >= 0xC0 ? 1 : 9;
+        if (extra == 9)
+            return 0;
+        c &= extra ? (0x3Fu >> extra) : 0x7Fu;
+        for (unsigned int k = 0; k < extra; k++, u++) {
+            if ((*u & 0xC0) != 0x80)
+                return 0;
+            c = (c << 6) | (*u & 0x3Fu);
+        }
+        if (n + 1 >= size)
+            return 0;
+        out[n++] = (wchar_t)c;
+    }
+    out[n] = L'\0';
+    return 1;
+}
+
+/* The home Python gets: kept for the life of the process, as Py_SetPythonHome requires. */
+static wchar_t python_home_w[PATH_MAX];
+
+/*
+ * Initialise the interpreter of the library whose API is in `py`, with its home.
+ *
+ * Why Py_SetPythonHome and not PyConfig: PyConfig is a struct whose layout changes with every
+ * minor version, and this one binary serves 3.10 and later; Py_SetPythonHome is a function of
+ * the stable ABI in 3.10 to 3.15 (deprecated in 3.11, restored in 3.13 by CPython gh-117987,
+ * pending removal in 3.16), and it takes precedence over a PYTHONHOME in the environment. For
+ * a later library without it, PYTHONHOME is set around the initialisation and put back (the
+ * only moment this library touches the environment). When the user set PYTHONHOME
+ * themselves (`python -m master.interop env`), theirs is kept: that is the override for
+ * unusual installations. Py_InitializeEx(0): a C host's signal handlers stay the host's.
+ */
+static int start_interpreter(const char *home, const char *user_home)
+{
+    if (!user_home) {
+        if (!utf8_to_wide(home, python_home_w, sizeof python_home_w / sizeof python_home_w[0])) {
+            note("its home %s is not a UTF-8 path", home);
+            return 0;
+        }
+        if (py.set_home)
+            py.set_home(python_home_w);
+    }
+    int set_env = !user_home && !py.set_home;
+    if (set_env)
+        setenv("PYTHONHOME", home, 1);
+    py.Py_InitializeEx(0);
+    if (set_env)
+        unsetenv("PYTHONHOME");
+    if (!py.Py_IsInitialized()) {
+        note("Py_InitializeEx did not initialise it");
+        return 0;
+    }
+    py.PyEval_SaveThread();     /* the GIL is free: pythonfmu and the fast path take it by PyGILState */
+    return 1;
+}
+
+/* Minor version of a "3.X..." version string, or -1. */
+static int minor_of(const char *version)
+{
+    int major, minor;
+    return version && sscanf(version, "%d.%d", &major, &minor) == 2 && major == 3 ? minor : -1;
+}
+
+/*
+ * Try the libpython `library` (a path or a soname), found as `how`; `home_hint` is the
+ * installation it is said to belong to (or NULL). 1: it is in the global scope, initialised,
+ * and `py` is its API. 0: not usable, the reason noted, nothing of it left loaded.
+ */
+static int try_library(const char *library, const char *how, const char *home_hint)
+{
+    void *h = dlopen(library, RTLD_NOW | RTLD_LOCAL);
+    if (!h) {
+        const char *e = dlerror();
+        note("%s (%s): cannot load: %s", library, how, e ? e : "?");
+        return 0;
+    }
+    const char *(*get_version)(void) = (const char *(*)(void))dlsym(h, "Py_GetVersion");
+    const char *version = get_version ? get_version() : NULL;
+    int minor = minor_of(version);
+    char home[PATH_MAX] = "";
+    const char *user_home = getenv("PYTHONHOME");
+    if (user_home && !*user_home)
+        user_home = NULL;
+    const char *missing;
+    if (!get_version) {
+        note("%s (%s): not a CPython library (no Py_GetVersion)", library, how);
+    } else if (minor < MIN_MINOR) {
+        note("%s (%s): Python %.20s is older than 3.%d", library, how, version ? version : "?",
+             MIN_MINOR);
+    } else if ((missing = resolve_python_api(h)) != NULL) {
+        note("%s (%s): Python %.20s lacks %s", library, how, version, missing);
+    } else {
+        Dl_info info;
+        char path[PATH_MAX];
+        snprintf(path, sizeof path, "%s", dladdr((void *)get_version, &info) && info.dli_fname ?
+                 info.dli_fname : library);
+        if (user_home) {        /* PYTHONHOME=prefix[:exec_prefix] as Python reads it */
+            snprintf(home, sizeof home, "%.*s", (int)strcspn(user_home, ":"), user_home);
+        } else if (!(home_hint && has_stdlib(home_hint, minor) &&
+                     snprintf(home, sizeof home, "%s", home_hint) > 0)) {
+            home_of_library(path, minor, home, sizeof home);
+        }
+        if (!*home || !has_stdlib(home, minor)) {
+            if (user_home)
+                note("%s (%s): Python %.20s, but PYTHONHOME=%s has no lib/python3.%d/encodings",
+                     path, how, version, user_home, minor);
+            else
+                note("%s (%s): Python %.20s, but its standard library (lib/python3.%d/encodings) "
+                     "is in none of the 3 folders above it%s%s", path, how, version, minor,
+                     home_hint ? " nor in " : "", home_hint ? home_hint : "");
+        } else if (!dlopen(library, RTLD_NOW | RTLD_GLOBAL | RTLD_NOLOAD)) {
+            const char *e = dlerror();
+            note("%s (%s): cannot make its symbols global: %s", path, how, e ? e : "?");
+        } else {
+            if (py.Py_IsInitialized() || start_interpreter(home, user_home)) {
+                snprintf(python_used, sizeof python_used, "Python %.*s from %s (%s), home %s",
+                         (int)strcspn(version, " "), version, path, how, home);
+                return 1;       /* both handles are kept: the library stays for the process */
+            }
+            note("%s (%s): Python %.20s, home %s: initialisation failed", path, how, version, home);
+            return 0;           /* a failed initialisation is not undone: stop here */
+        }
+    }
+    dlclose(h);
+    return 0;
+}
+
+/* Ask the python executable `exe` for its shared library and installation. Output lines:
+ * minor, base_prefix, LIBDIR, INSTSONAME, LDLIBRARY. 1 when read. */
+static int ask_python(const char *exe, char lines[5][PATH_MAX], const char *how)
+{
+    static const char code[] =
+        "import sys, sysconfig\n"
+        "v = sysconfig.get_config_var\n"
+        "print(sys.version_info[1], sys.base_prefix, v('LIBDIR') or '', v('INSTSONAME') or '',"
+        " v('LDLIBRARY') or '', sep='\\n')\n";
+    char *argv[] = {(char *)exe, "-I", "-S", "-c", (char *)code, NULL};
+    int fd[2];
+    if (pipe2(fd, O_CLOEXEC) != 0) {
+        note("%s (%s): pipe failed", exe, how);
+        return 0;
+    }
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
+    posix_spawn_file_actions_adddup2(&fa, fd[1], 1);
+    posix_spawn_file_actions_addopen(&fa, 2, "/dev/null", O_WRONLY, 0);
+    extern char **environ;
+    pid_t pid;
+    int rc = posix_spawn(&pid, exe, &fa, NULL, argv, environ);
+    posix_spawn_file_actions_destroy(&fa);
+    close(fd[1]);
+    if (rc != 0) {
+        close(fd[0]);
+        note("%s (%s): cannot run it: %s", exe, how, strerror(rc));
+        return 0;
+    }
+    char out[5 * PATH_MAX];
+    size_t n = 0;
+    ssize_t k;
+    while (n < sizeof out - 1 && ((k = read(fd[0], out + n, sizeof out - 1 - n)) > 0 ||
+                                  (k < 0 && errno == EINTR)))
+        n += k > 0 ? (size_t)k : 0;
+    out[n] = '\0';
+    close(fd[0]);
+    int status = 0;
+    while (waitpid(pid, &status, 0) < 0 && errno == EINTR)
+        ;
+    char *line = out;
+    for (int i = 0; i < 5; i++) {
+        char *end = line ? strchr(line, '\n') : NULL;
+        if (!end) {
+            note("%s (%s): did not answer what its shared library is (is it CPython 3?)", exe, how);
+            return 0;
+        }
+        *end = '\0';
+        snprintf(lines[i], PATH_MAX, "%s", line);
+        line = end + 1;
+    }
+    return 1;
+}
+
+/* A python executable: its shared library, with its base_prefix as the home. */
+static int try_executable(const char *exe, const char *how)
+{
+    char a[5][PATH_MAX];
+    if (!ask_python(exe, a, how))
+        return 0;
+    int minor = atoi(a[0]);
+    if (minor < MIN_MINOR) {
+        note("%s (%s): Python 3.%d is older than 3.%d", exe, how, minor, MIN_MINOR);
+        return 0;
+    }
+    char label[PATH_MAX + 64];
+    snprintf(label, sizeof label, "%s: %s", how, exe);
+    int any = 0;
+    for (int i = 3; i < 5; i++) {       /* INSTSONAME (libpython3.X.so.1.0), then LDLIBRARY */
+        char lib[2 * PATH_MAX + 2];
+        if (!*a[i] || strstr(a[i], ".so") == NULL || (i == 4 && strcmp(a[3], a[4]) == 0))
+            continue;
+        snprintf(lib, sizeof lib, "%s/%s", a[2], a[i]);
+        if (!is_file(lib))
+            continue;
+        any = 1;
+        if (try_library(lib, label, a[1]))
+            return 1;
+    }
+    if (!any)
+        note("%s (%s): Python 3.%d has no shared library (%s/%s: LIBDIR/INSTSONAME of sysconfig)",
+             exe, how, minor, a[2], *a[3] ? a[3] : a[4]);
+    return 0;
+}
+
+/* ORBATT_FMU_PYTHON: a libpython (its name has ".so") or a python executable. */
+static int try_override(const char *value)
+{
+    char how[64];
+    snprintf(how, sizeof how, "%s", OVERRIDE_VARIABLE);
+    const char *base = strrchr(value, '/');
+    base = base ? base + 1 : value;
+    if (strstr(base, ".so"))
+        return try_library(value, how, NULL);
+    if (access(value, X_OK) != 0 || !is_file(value)) {
+        note("%s=%s: neither a libpython (*.so*) nor an executable file", OVERRIDE_VARIABLE, value);
+        return 0;
+    }
+    return try_executable(value, how);
+}
+
+/* resources/orbatt-python.txt: "key=value" lines (library, home, version) of the build's Python. */
+static int read_build_record(const char *resources, char *library, char *home, int *minor)
+{
+    char path[PATH_MAX];
+    snprintf(path, sizeof path, "%s/%s", resources, BUILD_RECORD);
+    FILE *f = fopen(path, "r");
+    if (!f) {
+        note("build record %s: cannot read: %s", path, strerror(errno));
+        return 0;
+    }
+    char line[PATH_MAX + 32];
+    *library = *home = '\0';
+    *minor = -1;
+    while (fgets(line, sizeof line, f)) {
+        line[strcspn(line, "\r\n")] = '\0';
+        if (strncmp(line, "library=", 8) == 0)
+            snprintf(library, PATH_MAX, "%s", line + 8);
+        else if (strncmp(line, "home=", 5) == 0)
+            snprintf(home, PATH_MAX, "%s", line + 5);
+        else if (strncmp(line, "version=", 8) == 0)
+            *minor = minor_of(line + 8);
+    }
+    fclose(f);
+    if (!*library || library[0] != '/') {
+        note("build record %s: no library=/path line (damaged?)", path);
+        return 0;
+    }
+    return 1;
+}
+
+/* The python3 on PATH, by name (as a shell finds it). */
+static int try_path_python(void)
+{
+    const char *path = getenv("PATH");
+    if (!path || !*path) {
+        note("python3 on PATH: PATH is not set");
+        return 0;
+    }
+    for (const char *p = path; *p;) {
+        size_t len = strcspn(p, ":");
+        char exe[PATH_MAX];
+        snprintf(exe, sizeof exe, "%.*s/python3", (int)(len ? len : 1), len ? p : ".");
+        if (is_file(exe) && access(exe, X_OK) == 0)
+            return try_executable(exe, "python3 on PATH");
+        p += len + (p[len] == ':');
+    }
+    note("python3 on PATH: none in %s", path);
+    return 0;
+}
+
+/* 3. libpython3.X.so.1.0 by soname, then in SYSTEM_LIBRARY_DIRS: 3.`first` (the build's
+ * minor version) first, then the newest first. */
+static int try_system_libraries(int first)
+{
+    int minors[MAX_MINOR - MIN_MINOR + 2], count = 0, not_found = 0;
+    if (first >= MIN_MINOR && first <= MAX_MINOR)
+        minors[count++] = first;
+    for (int x = MAX_MINOR; x >= MIN_MINOR; x--)
+        if (x != first)
+            minors[count++] = x;
+    for (int i = 0; i < count; i++) {       /* by soname: the dynamic loader's own search */
+        char soname[64];
+        snprintf(soname, sizeof soname, "libpython3.%d.so.1.0", minors[i]);
+        void *probe = dlopen(soname, RTLD_LAZY | RTLD_LOCAL);
+        if (!probe) {
+            not_found++;
+            continue;
+        }
+        dlclose(probe);
+        if (try_library(soname, "the system's, by soname", NULL))
+            return 1;
+    }
+    for (int i = 0; i < count; i++) {       /* folders the loader's cache may lack */
+        for (const char *const *dir = SYSTEM_LIBRARY_DIRS; *dir; dir++) {
+            char lib[PATH_MAX];
+            snprintf(lib, sizeof lib, "%s/libpython3.%d.so.1.0", *dir, minors[i]);
+            if (is_file(lib) && try_library(lib, "the system's, in a usual folder", NULL))
+                return 1;
+        }
+    }
+    if (not_found)
+        note("system libpython3.X.so.1.0 (X = %d to %d): %d of them not found by the dynamic "
+             "loader; none usable in /usr/local/lib, /usr/local/lib64, /usr/lib/%s, /usr/lib64, "
+             "/usr/lib", MIN_MINOR, MAX_MINOR, not_found, MULTIARCH);
+    return 0;
+}
+
+/* The FMU's resources folder from fmuResourceLocation (a file: URI), else next to this
+ * binary (<fmu>/binaries/linux64/<Model>.so → <fmu>/resources). */
+static void resources_folder(const char *location, char *out, size_t size)
+{
+    if (location && strncmp(location, "file:", 5) == 0) {
+        const char *p = location + 5;
+        if (strncmp(p, "//", 2) == 0) {
+            p += 2;
+            p += strcspn(p, "/");           /* an authority ("localhost" or empty) */
+        }
+        size_t n = 0;
+        for (; *p && n + 1 < size; p++) {   /* %XX escapes */
+            unsigned int c;
+            if (*p == '%' && sscanf(p + 1, "%2x", &c) == 1) {
+                out[n++] = (char)c;
+                p += 2;
+            } else {
+                out[n++] = *p;
+            }
+        }
+        out[n] = '\0';
+        while (n > 1 && out[n - 1] == '/')
+            out[--n] = '\0';
+        if (is_dir(out))
+            return;
+    }
+    Dl_info info;
+    if (dladdr((void *)&resources_folder, &info) && info.dli_fname) {
+        const char *slash = strrchr(info.dli_fname, '/');
+        snprintf(out, size, "%.*s/../../resources", slash ? (int)(slash - info.dli_fname) : 1,
+                 slash ? info.dli_fname : ".");
+    } else {
+        snprintf(out, size, "resources");
+    }
+}
+
+/* Make sure the process has an initialised CPython >= 3.10 in its global scope. */
+static int ensure_python(const char *resource_location)
+{
+    *tried = '\0';
+    int (*host_has)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    if (host_has) {             /* 0. the host's own Python (or a preloaded libpython) */
+        Dl_info info;
+        const char *where = dladdr((void *)host_has, &info) && info.dli_fname ? info.dli_fname : "?";
+        const char *(*get_version)(void) = (const char *(*)(void))dlsym(RTLD_DEFAULT, "Py_GetVersion");
+        const char *version = get_version ? get_version() : "?";
+        if (minor_of(version) < MIN_MINOR) {
+            note("the host process's Python (%s): Python %.20s is older than 3.%d", where, version,
+                 MIN_MINOR);
+            return 0;
+        }
+        if (host_has()) {
+            resolve_python_api(RTLD_DEFAULT);   /* a missing function: no fast path */
+            snprintf(python_used, sizeof python_used, "the host process's Python %.*s (%s)",
+                     (int)strcspn(version, " "), version, where);
+            return 1;
+        }
+        /* loaded but not initialised (a preloaded libpython): start it, as a found library */
+        return try_library(where, "already in the host process", NULL);
+    }
+    const char *override = getenv(OVERRIDE_VARIABLE);
+    if (override && *override)  /* 1. the only candidate when set */
+        return try_override(override);
+    note("%s: not set", OVERRIDE_VARIABLE);
+    char resources[PATH_MAX], library[PATH_MAX], home[PATH_MAX];
+    int minor = -1;
+    resources_folder(resource_location, resources, sizeof resources);
+    if (read_build_record(resources, library, home, &minor) &&      /* 2. the build's Python */
+        try_library(library, "the Python that built the FMU", *home ? home : NULL))
+        return 1;
+    if (try_system_libraries(minor))                                /* 3. the system's */
+        return 1;
+    return try_path_python();                                       /* 4. python3 on PATH */
+}
+
+/* ------------------------------------------------------------------------------------------
+ * The export library
+ * ------------------------------------------------------------------------------------------ */
 static void release_interpreter_state(void)
 {
     if (p_finalize)
@@ -154,16 +745,35 @@ static void load_export_library(void)
     loaded = 1;
 }
 
-static int ensure_loaded(void)
+/* Find a Python, then load the export library: once per process (a failure is remembered). */
+static int ensure_loaded(const char *resource_location)
 {
-    pthread_once(&load_once, load_export_library);
+    pthread_mutex_lock(&load_lock);
+    if (!load_tried) {
+        load_tried = 1;
+        if (ensure_python(resource_location))
+            load_export_library();
+        else
+            snprintf(load_error, sizeof load_error,
+                     "no usable CPython >= 3.%d for this FMU, which runs its model in an embedded "
+                     "CPython 3 (standard library only). Tried, in order: %s. Set %s to a python3 "
+                     "executable or a libpython3.X.so.1.0 of CPython >= 3.%d (the FMU's "
+                     "documentation/index.html)", MIN_MINOR, tried, OVERRIDE_VARIABLE, MIN_MINOR);
+    }
+    pthread_mutex_unlock(&load_lock);
+    return loaded;
+}
+
+/* Every function but fmi2Instantiate: a component exists only when the library is loaded. */
+static inline int is_loaded(void)
+{
     return loaded;
 }
 
 /* Exported for hosts that release the interpreter state themselves (master/fmi/fmu.py). */
 FMI2_Export void finalizePythonInterpreter(void)
 {
-    if (ensure_loaded())
+    if (is_loaded())
         p_finalize();
 }
 
@@ -187,7 +797,6 @@ FMI2_Export const char *fmi2GetVersion(void)
 
 typedef struct {
     fmi2Component inner;                /* pythonfmu's component */
-#ifndef ORBATT_NO_FAST_PATH
     PyObject *slave;                    /* the slave object, or NULL: every call is forwarded */
     PyObject *queue;                    /* its log queue (pythonfmu drains it after each call) */
     PyObject *s_get, *s_set, *s_step;   /* method names */
@@ -198,12 +807,10 @@ typedef struct {
     int have_last_ok;
     fmi2CallbackFunctions cb;
     char *name;
-#endif
 } orbatt_component;
 
 #define INNER(c) (((orbatt_component *)(c))->inner)
 
-#ifndef ORBATT_NO_FAST_PATH
 /*
  * The fast path of fmi2GetReal, fmi2SetReal and fmi2DoStep.
  *
@@ -227,30 +834,30 @@ static void drop_slave(orbatt_component *oc)
 
 static void claim_slave(orbatt_component *oc)
 {
-    PyObject *mod = PyImport_ImportModule("orbatt_fmi.slave");
-    PyObject *slave = mod ? PyObject_CallMethod(mod, "_claim", NULL) : NULL;
+    PyObject *mod = py.PyImport_ImportModule("orbatt_fmi.slave");
+    PyObject *slave = mod ? py.PyObject_CallMethod(mod, "_claim", NULL) : NULL;
     Py_XDECREF(mod);
-    if (!slave || slave == Py_None) {
+    if (!slave || slave == py.none) {
         Py_XDECREF(slave);
-        PyErr_Clear();                  /* not an orbatt slave: every call is forwarded */
+        py.PyErr_Clear();               /* not an orbatt slave: every call is forwarded */
         return;
     }
-    PyObject *queue = PyObject_CallMethod(slave, "_get_log_queue", NULL);
-    if (!queue || !PyList_Check(queue)) {
+    PyObject *queue = py.PyObject_CallMethod(slave, "_get_log_queue", NULL);
+    if (!queue || py.PyList_Size(queue) < 0) {      /* -1 (SystemError): not a list */
         Py_XDECREF(queue);
         Py_DECREF(slave);
-        PyErr_Clear();
+        py.PyErr_Clear();
         return;
     }
-    PyObject *m_get = PyObject_GetAttr(slave, oc->s_get), *m_set = PyObject_GetAttr(slave, oc->s_set),
-             *m_step = PyObject_GetAttr(slave, oc->s_step);
+    PyObject *m_get = py.PyObject_GetAttr(slave, oc->s_get), *m_set = py.PyObject_GetAttr(slave, oc->s_set),
+             *m_step = py.PyObject_GetAttr(slave, oc->s_step);
     if (!m_get || !m_set || !m_step) {
         Py_XDECREF(m_get);
         Py_XDECREF(m_set);
         Py_XDECREF(m_step);
         Py_DECREF(queue);
         Py_DECREF(slave);
-        PyErr_Clear();
+        py.PyErr_Clear();
         return;
     }
     drop_slave(oc);
@@ -265,27 +872,27 @@ static void fast_setup(orbatt_component *oc, fmi2String name, const fmi2Callback
 {
     oc->cb = *cb;
     oc->name = strdup(name ? name : "");
-    PyGILState_STATE g = PyGILState_Ensure();
-    oc->s_get = PyUnicode_InternFromString("get_real");
-    oc->s_set = PyUnicode_InternFromString("set_real");
-    oc->s_step = PyUnicode_InternFromString("do_step");
+    PyGILState_STATE g = py.PyGILState_Ensure();
+    oc->s_get = py.PyUnicode_InternFromString("get_real");
+    oc->s_set = py.PyUnicode_InternFromString("set_real");
+    oc->s_step = py.PyUnicode_InternFromString("do_step");
     if (oc->s_get && oc->s_set && oc->s_step && oc->name)
         claim_slave(oc);
-    PyErr_Clear();
-    PyGILState_Release(g);
+    py.PyErr_Clear();
+    py.PyGILState_Release(g);
 }
 
 static void fast_release(orbatt_component *oc)
 {
-    if (Py_IsInitialized()) {
-        PyGILState_STATE g = PyGILState_Ensure();
+    if (oc->s_get && py.Py_IsInitialized()) {
+        PyGILState_STATE g = py.PyGILState_Ensure();
         drop_slave(oc);
         Py_XDECREF(oc->s_get);
         Py_XDECREF(oc->s_set);
         Py_XDECREF(oc->s_step);
         for (int k = 0; k < oc->nkeys; k++)
             Py_XDECREF(oc->keys[k].key);
-        PyGILState_Release(g);
+        py.PyGILState_Release(g);
     }
     free(oc->name);
 }
@@ -296,12 +903,12 @@ static PyObject *vr_key(orbatt_component *oc, const fmi2ValueReference vr[], siz
     for (int k = 0; k < oc->nkeys; k++)
         if (oc->keys[k].n == n && memcmp(oc->keys[k].vr, vr, n * sizeof vr[0]) == 0)
             return oc->keys[k].key;
-    PyObject *key = PyTuple_New((Py_ssize_t)n);
+    PyObject *key = py.PyTuple_New((Py_ssize_t)n);
     if (!key)
         return NULL;
     for (size_t i = 0; i < n; i++) {
-        PyObject *x = PyLong_FromUnsignedLong(vr[i]);
-        if (!x || PyTuple_SetItem(key, (Py_ssize_t)i, x) < 0) {
+        PyObject *x = py.PyLong_FromUnsignedLong(vr[i]);
+        if (!x || py.PyTuple_SetItem(key, (Py_ssize_t)i, x) < 0) {
             Py_DECREF(key);
             return NULL;
         }
@@ -314,28 +921,35 @@ static PyObject *vr_key(orbatt_component *oc, const fmi2ValueReference vr[], siz
     return key;
 }
 
+/* Log `text` as an error of this instance; returns fmi2Error. */
+static fmi2Status fast_log_error(orbatt_component *oc, const char *function, const char *text)
+{
+    if (oc->cb.logger)
+        oc->cb.logger(oc->cb.componentEnvironment, oc->name, fmi2Error, "logStatusError",
+                      "%s: Python exception in the slave: %s", function, text);
+    return fmi2Error;
+}
+
 /* Log the pending Python exception as an error of this instance; returns fmi2Error. */
 static fmi2Status fast_error(orbatt_component *oc, const char *function)
 {
     PyObject *type, *value, *tb;
-    PyErr_Fetch(&type, &value, &tb);
-    PyObject *text = value ? PyObject_Str(value) : NULL;
-    const char *msg = text ? PyUnicode_AsUTF8AndSize(text, NULL) : NULL;
-    if (oc->cb.logger)
-        oc->cb.logger(oc->cb.componentEnvironment, oc->name, fmi2Error, "logStatusError",
-                      "%s: Python exception in the slave: %s", function, msg ? msg : "(no message)");
+    py.PyErr_Fetch(&type, &value, &tb);
+    PyObject *text = value ? py.PyObject_Str(value) : NULL;
+    const char *msg = text ? py.PyUnicode_AsUTF8AndSize(text, NULL) : NULL;
+    fast_log_error(oc, function, msg ? msg : "(no message)");
     Py_XDECREF(text);
     Py_XDECREF(type);
     Py_XDECREF(value);
     Py_XDECREF(tb);
-    PyErr_Clear();
+    py.PyErr_Clear();
     return fmi2Error;
 }
 
 /* After a fast call, under the GIL: does the slave's log queue hold messages? */
 static int log_pending(orbatt_component *oc)
 {
-    return PyList_Size(oc->queue) > 0;
+    return py.PyList_Size(oc->queue) > 0;
 }
 
 /* Let pythonfmu drain the queue through the host's logger (its filtering and format). */
@@ -348,24 +962,26 @@ static fmi2Status fast_get_real(orbatt_component *oc, const fmi2ValueReference v
                                 fmi2Real v[])
 {
     fmi2Status st = fmi2OK;
-    PyGILState_STATE g = PyGILState_Ensure();
+    PyGILState_STATE g = py.PyGILState_Ensure();
     PyObject *key = vr_key(oc, vr, n);
-    PyObject *res = key ? PyObject_CallFunctionObjArgs(oc->m_get, key, NULL) : NULL;
+    PyObject *res = key ? py.PyObject_CallFunctionObjArgs(oc->m_get, key, NULL) : NULL;
     if (!res) {
         st = fast_error(oc, "fmi2GetReal");
     } else {
-        if (!PyList_Check(res) || PyList_Size(res) != (Py_ssize_t)n) {
-            PyErr_SetString(PyExc_TypeError, "get_real did not return one float per value reference");
+        if (py.PyList_Size(res) != (Py_ssize_t)n) {     /* -1 with SystemError: not a list */
+            py.PyErr_Clear();
+            st = fast_log_error(oc, "fmi2GetReal", "get_real did not return a list of one float "
+                                "per value reference");
         } else {
             for (size_t i = 0; i < n; i++)
-                v[i] = PyFloat_AsDouble(PyList_GetItem(res, (Py_ssize_t)i));
+                v[i] = py.PyFloat_AsDouble(py.PyList_GetItem(res, (Py_ssize_t)i));
         }
         Py_DECREF(res);
-        if (PyErr_Occurred())
+        if (py.PyErr_Occurred())
             st = fast_error(oc, "fmi2GetReal");
     }
     int pending = log_pending(oc);
-    PyGILState_Release(g);
+    py.PyGILState_Release(g);
     if (pending)
         drain_log(oc);
     return st;
@@ -375,22 +991,22 @@ static fmi2Status fast_set_real(orbatt_component *oc, const fmi2ValueReference v
                                 const fmi2Real v[])
 {
     fmi2Status st = fmi2OK;
-    PyGILState_STATE g = PyGILState_Ensure();
+    PyGILState_STATE g = py.PyGILState_Ensure();
     PyObject *key = vr_key(oc, vr, n);
-    PyObject *values = key ? PyList_New((Py_ssize_t)n) : NULL;
+    PyObject *values = key ? py.PyList_New((Py_ssize_t)n) : NULL;
     for (size_t i = 0; values && i < n; i++) {
-        PyObject *x = PyFloat_FromDouble(v[i]);
-        if (!x || PyList_SetItem(values, (Py_ssize_t)i, x) < 0) {
+        PyObject *x = py.PyFloat_FromDouble(v[i]);
+        if (!x || py.PyList_SetItem(values, (Py_ssize_t)i, x) < 0) {
             Py_CLEAR(values);
         }
     }
-    PyObject *res = values ? PyObject_CallFunctionObjArgs(oc->m_set, key, values, NULL) : NULL;
+    PyObject *res = values ? py.PyObject_CallFunctionObjArgs(oc->m_set, key, values, NULL) : NULL;
     Py_XDECREF(values);
     if (!res)
         st = fast_error(oc, "fmi2SetReal");
     Py_XDECREF(res);
     int pending = log_pending(oc);
-    PyGILState_Release(g);
+    py.PyGILState_Release(g);
     if (pending)
         drain_log(oc);
     return st;
@@ -399,15 +1015,15 @@ static fmi2Status fast_set_real(orbatt_component *oc, const fmi2ValueReference v
 static fmi2Status fast_do_step(orbatt_component *oc, fmi2Real t, fmi2Real h)
 {
     fmi2Status st;
-    PyGILState_STATE g = PyGILState_Ensure();
-    PyObject *pt = PyFloat_FromDouble(t), *ph = PyFloat_FromDouble(h);
-    PyObject *res = pt && ph ? PyObject_CallFunctionObjArgs(oc->m_step, pt, ph, NULL) : NULL;
+    PyGILState_STATE g = py.PyGILState_Ensure();
+    PyObject *pt = py.PyFloat_FromDouble(t), *ph = py.PyFloat_FromDouble(h);
+    PyObject *res = pt && ph ? py.PyObject_CallFunctionObjArgs(oc->m_step, pt, ph, NULL) : NULL;
     Py_XDECREF(pt);
     Py_XDECREF(ph);
     if (!res) {
         st = fast_error(oc, "fmi2DoStep");
     } else {
-        int ok = PyObject_IsTrue(res);
+        int ok = py.PyObject_IsTrue(res);
         Py_DECREF(res);
         if (ok < 0) {
             st = fast_error(oc, "fmi2DoStep");
@@ -419,62 +1035,71 @@ static fmi2Status fast_do_step(orbatt_component *oc, fmi2Real t, fmi2Real h)
         }
     }
     int pending = log_pending(oc);
-    PyGILState_Release(g);
+    py.PyGILState_Release(g);
     if (pending)
         drain_log(oc);
     return st;
 }
-#endif  /* ORBATT_NO_FAST_PATH */
+
+static void log_to_host(const fmi2CallbackFunctions *functions, fmi2String instanceName,
+                        fmi2Status status, const char *category, const char *message)
+{
+    if (functions && functions->logger)
+        functions->logger(functions->componentEnvironment, instanceName, status, category, "%s",
+                          message);
+    else
+        fprintf(stderr, "%s\n", message);
+}
 
 FMI2_Export fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
                                           fmi2String fmuGUID, fmi2String fmuResourceLocation,
                                           const fmi2CallbackFunctions *functions,
                                           fmi2Boolean visible, fmi2Boolean loggingOn)
 {
-    if (!ensure_loaded()) {
-        if (functions && functions->logger)
-            functions->logger(functions->componentEnvironment, instanceName, fmi2Fatal,
-                              "logStatusFatal", "orbatt FMU binary: %s", load_error);
-        else
-            fprintf(stderr, "orbatt FMU binary: %s\n", load_error);
+    char message[sizeof load_error + 64];
+    if (!ensure_loaded(fmuResourceLocation)) {
+        snprintf(message, sizeof message, "orbatt FMU binary: %s", load_error);
+        log_to_host(functions, instanceName, fmi2Fatal, "logStatusFatal", message);
         return NULL;
     }
     orbatt_component *oc = calloc(1, sizeof *oc);
     if (!oc) {
-        if (functions && functions->logger)
-            functions->logger(functions->componentEnvironment, instanceName, fmi2Fatal,
-                              "logStatusFatal", "orbatt FMU binary: out of memory");
+        log_to_host(functions, instanceName, fmi2Fatal, "logStatusFatal", "orbatt FMU binary: out of memory");
         return NULL;
     }
     oc->inner = p_fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions,
                                   visible, loggingOn);
     if (!oc->inner) {
+        snprintf(message, sizeof message, "orbatt FMU binary: pythonfmu could not create the slave "
+                 "in %s (its message, if any, is above); the FMU needs only the standard library; "
+                 "%s chooses another Python", python_used, OVERRIDE_VARIABLE);
+        log_to_host(functions, instanceName, fmi2Fatal, "logStatusFatal", message);
         free(oc);
         return NULL;
     }
-#ifndef ORBATT_NO_FAST_PATH
+    if (loggingOn) {    /* which Python runs the slave: what a user of a C host asks first */
+        snprintf(message, sizeof message, "orbatt FMU binary: the slave runs in %s", python_used);
+        log_to_host(functions, instanceName, fmi2OK, "logAll", message);
+    }
     const char *fast = getenv("ORBATT_FMU_FAST_PATH");     /* "0": pythonfmu's path for every call */
-    if (functions && !(fast && strcmp(fast, "0") == 0))
+    if (functions && have_fast_api && !(fast && strcmp(fast, "0") == 0))
         fast_setup(oc, instanceName, functions);
-#endif
     return oc;
 }
 
 FMI2_Export void fmi2FreeInstance(fmi2Component c)
 {
-    if (!ensure_loaded() || !c)
+    if (!is_loaded() || !c)
         return;
     orbatt_component *oc = c;
     p_fmi2FreeInstance(oc->inner);
-#ifndef ORBATT_NO_FAST_PATH
     fast_release(oc);
-#endif
     free(oc);
 }
 
 /* Functions of a component: a component exists only when the library is loaded. */
 #define FORWARD(name, params, args) \
-    FMI2_Export fmi2Status name params { return ensure_loaded() ? p_##name args : fmi2Error; }
+    FMI2_Export fmi2Status name params { return is_loaded() ? p_##name args : fmi2Error; }
 
 FORWARD(fmi2SetDebugLogging, (fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]),
         (INNER(c), on, n, cat))
@@ -524,27 +1149,17 @@ FORWARD(fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Bool
 FORWARD(fmi2GetStringStatus, (fmi2Component c, const fmi2StatusKind k, fmi2String *v),
         (INNER(c), k, v))
 
-#ifdef ORBATT_NO_FAST_PATH
-FORWARD(fmi2Reset, (fmi2Component c), (INNER(c)))
-FORWARD(fmi2GetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]),
-        (INNER(c), vr, n, v))
-FORWARD(fmi2SetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                      const fmi2Real v[]), (INNER(c), vr, n, v))
-FORWARD(fmi2DoStep, (fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior),
-        (INNER(c), t, h, no_prior))
-FORWARD(fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Real *v), (INNER(c), k, v))
-#else
 FMI2_Export fmi2Status fmi2Reset(fmi2Component c)
 {
-    if (!ensure_loaded())
+    if (!is_loaded())
         return fmi2Error;
     orbatt_component *oc = c;
     fmi2Status st = p_fmi2Reset(oc->inner);
     if (oc->slave) {                    /* pythonfmu made a new slave object: take it instead */
-        PyGILState_STATE g = PyGILState_Ensure();
+        PyGILState_STATE g = py.PyGILState_Ensure();
         drop_slave(oc);
         claim_slave(oc);
-        PyGILState_Release(g);
+        py.PyGILState_Release(g);
         oc->have_last_ok = 0;
     }
     return st;
@@ -553,7 +1168,7 @@ FMI2_Export fmi2Status fmi2Reset(fmi2Component c)
 FMI2_Export fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                    fmi2Real v[])
 {
-    if (!ensure_loaded())
+    if (!is_loaded())
         return fmi2Error;
     orbatt_component *oc = c;
     if (oc->slave && n <= KEY_VRS)
@@ -564,7 +1179,7 @@ FMI2_Export fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[
 FMI2_Export fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                    const fmi2Real v[])
 {
-    if (!ensure_loaded())
+    if (!is_loaded())
         return fmi2Error;
     orbatt_component *oc = c;
     if (oc->slave && n <= KEY_VRS)
@@ -574,7 +1189,7 @@ FMI2_Export fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[
 
 FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior)
 {
-    if (!ensure_loaded())
+    if (!is_loaded())
         return fmi2Error;
     orbatt_component *oc = c;
     if (oc->slave)
@@ -584,7 +1199,7 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2B
 
 FMI2_Export fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v)
 {
-    if (!ensure_loaded())
+    if (!is_loaded())
         return fmi2Error;
     orbatt_component *oc = c;
     if (oc->slave && k == fmi2LastSuccessfulTime && oc->have_last_ok) {
@@ -593,4 +1208,3 @@ FMI2_Export fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k
     }
     return p_fmi2GetRealStatus(oc->inner, k, v);
 }
-#endif

@@ -9,7 +9,9 @@ On Linux the FMU's ``binaries/linux64/<Model>.so`` is then our life-cycle librar
 forwards the FMI calls to pythonfmu's export library, shipped unchanged next to it as
 ``libpythonfmu-export.so``, and releases the interpreter state at process exit before
 that library's static destructors run (pythonfmu 0.7's exit-time use-after-free;
-see the C file).
+see the C file). In a host with no Python in its process it finds a CPython >= 3.10 itself;
+its second choice is the Python that built the FMU, recorded here in
+``resources/orbatt-python.txt`` (:func:`python_record`).
 """
 import hashlib
 import logging
@@ -39,6 +41,8 @@ NATIVE_SOURCE = Path("native") / "lifecycle.c"      # under fmu_sources/
 #: loads, shipped as documentation/valgrind-ld.supp in the FMUs that import numpy
 VALGRIND_SUPP = Path("native") / "valgrind-ld.supp"
 EXPORT_LIBRARY = "libpythonfmu-export.so"          # name lifecycle.c loads from its own folder
+#: the build interpreter's record lifecycle.c reads (BUILD_RECORD there), inside the FMU
+PYTHON_RECORD = "resources/orbatt-python.txt"
 _compiled: dict[str, bytes] = {}                   # {source SHA-256: library bytes}, per process
 
 #: Models built by `orbatt build`, in build order (the registry, orbatt_core.interfaces.MODELS).
@@ -67,10 +71,24 @@ def _wraps_linux_binary():
     return sys.platform.startswith("linux")
 
 
-def _python_headers():
-    """The folder of this Python's Python.h (the life-cycle library's fast path), or None."""
-    include = Path(sysconfig.get_paths()["include"])
-    return include if (include / "Python.h").is_file() else None
+def python_record():
+    """Bytes of ``resources/orbatt-python.txt``: this Python's shared library and installation.
+
+    The FMU's binary (lifecycle.c) tries this library second when the host process has no
+    Python (after ``ORBATT_FMU_PYTHON``). Without a shared libpython (a build without
+    ``--enable-shared``) there is no ``library=`` line and the binary goes on to the system's.
+    """
+    v = sysconfig.get_config_var
+    soname = v("INSTSONAME") or v("LDLIBRARY") or ""
+    library = Path(v("LIBDIR") or "", soname)
+    lines = ["# The CPython that built this FMU (orbatt build). The FMU's binary tries it second when",
+             "# the host process has no Python (docs/other_tools.md: ORBATT_FMU_PYTHON, this, the",
+             "# system's libpython3.X.so.1.0, the python3 on PATH).",
+             f"version={sys.version_info[0]}.{sys.version_info[1]}",
+             f"home={sys.base_prefix}"]
+    if v("Py_ENABLE_SHARED") and ".so" in soname and library.is_file():
+        lines.append(f"library={library}")
+    return ("\n".join(lines) + "\n").encode()
 
 
 def _compile_lifecycle(source):
@@ -85,15 +103,8 @@ def _compile_lifecycle(source):
     if key in _compiled:
         return _compiled[key]
     headers = Path(fmpy.__file__).parent / "c-code"         # FMI 2.0 headers shipped with fmpy
+    # no Python header: the binary takes the Python C API by dlsym (no link-time Python symbol)
     flags = [f"-I{headers}", "-Wl,-z,nodelete"]
-    python_h = _python_headers()
-    if python_h:
-        flags.append(f"-I{python_h}")                        # the fast path (stable ABI, 3.10+)
-    else:
-        flags.append("-DORBATT_NO_FAST_PATH")                # no Python headers: forward every call
-        logging.getLogger(__name__).warning(
-            "no Python.h in %s (Debian: apt-get install python3-dev): the FMUs' binary forwards "
-            "every call to pythonfmu (about 1 us more per FMI call)", sysconfig.get_paths()["include"])
     with tempfile.TemporaryDirectory(prefix="orbatt_native_") as tmp:
         out = Path(tmp) / "lifecycle.so"
         compile_shared(Path(source), out, "the FMUs' native life-cycle library, built by orbatt build",
@@ -127,8 +138,8 @@ def source_hash(model, sources=SOURCES):
     """SHA-256 over the slave script and every project file shipped with it."""
     import pythonfmu
     h = hashlib.sha256(f"pythonfmu {pythonfmu.__version__}\n".encode())
-    if _wraps_linux_binary():            # with or without the fast path (Python.h found or not)
-        h.update(b"fast path\n" if _python_headers() else b"no fast path\n")
+    if _wraps_linux_binary():            # the build interpreter it records (resources/)
+        h.update(python_record())
     for f in _inputs(model, sources):
         h.update(f.name.encode())
         h.update(f.read_bytes())
@@ -162,6 +173,7 @@ def build_fmu(model, dest=FMU_DIR, sources=SOURCES, force=False):
         if lifecycle is not None:
             extra = ({"documentation/valgrind-ld.supp": (Path(sources) / VALGRIND_SUPP).read_bytes()}
                      if _needs_numpy(model) else None)
+            extra = {**(extra or {}), PYTHON_RECORD: python_record()}
             _ship_lifecycle(Path(out), model, lifecycle, extra)
         docs_dir = ROOT / "docs" / "fmus"
         if docs_dir.parent.is_dir():
