@@ -377,6 +377,8 @@ static int try_library(const char *library, const char *how, const char *home_hi
     const char *(*get_version)(void) = (const char *(*)(void))dlsym(h, "Py_GetVersion");
     const char *version = get_version ? get_version() : NULL;
     int minor = minor_of(version);
+    char vnum[32];              /* "3.11.2" of "3.11.2 (main, Apr 28 2023, ...)" */
+    snprintf(vnum, sizeof vnum, "%.*s", version ? (int)strcspn(version, " ") : 1, version ? version : "?");
     char home[PATH_MAX] = "";
     const char *user_home = getenv("PYTHONHOME");
     if (user_home && !*user_home)
@@ -385,10 +387,9 @@ static int try_library(const char *library, const char *how, const char *home_hi
     if (!get_version) {
         note("%s (%s): not a CPython library (no Py_GetVersion)", library, how);
     } else if (minor < MIN_MINOR) {
-        note("%s (%s): Python %.20s is older than 3.%d", library, how, version ? version : "?",
-             MIN_MINOR);
+        note("%s (%s): Python %s is older than 3.%d", library, how, vnum, MIN_MINOR);
     } else if ((missing = resolve_python_api(h)) != NULL) {
-        note("%s (%s): Python %.20s lacks %s", library, how, version, missing);
+        note("%s (%s): Python %s lacks %s", library, how, vnum, missing);
     } else {
         Dl_info info;
         char path[PATH_MAX];
@@ -402,22 +403,22 @@ static int try_library(const char *library, const char *how, const char *home_hi
         }
         if (!*home || !has_stdlib(home, minor)) {
             if (user_home)
-                note("%s (%s): Python %.20s, but PYTHONHOME=%s has no lib/python3.%d/encodings",
-                     path, how, version, user_home, minor);
+                note("%s (%s): Python %s, but PYTHONHOME=%s has no lib/python3.%d/encodings",
+                     path, how, vnum, user_home, minor);
             else
-                note("%s (%s): Python %.20s, but its standard library (lib/python3.%d/encodings) "
-                     "is in none of the 3 folders above it%s%s", path, how, version, minor,
+                note("%s (%s): Python %s, but its standard library (lib/python3.%d/encodings) "
+                     "is in none of the 3 folders above it%s%s", path, how, vnum, minor,
                      home_hint ? " nor in " : "", home_hint ? home_hint : "");
         } else if (!dlopen(library, RTLD_NOW | RTLD_GLOBAL | RTLD_NOLOAD)) {
             const char *e = dlerror();
             note("%s (%s): cannot make its symbols global: %s", path, how, e ? e : "?");
         } else {
             if (py.Py_IsInitialized() || start_interpreter(home, user_home)) {
-                snprintf(python_used, sizeof python_used, "Python %.*s from %s (%s), home %s",
-                         (int)strcspn(version, " "), version, path, how, home);
+                snprintf(python_used, sizeof python_used, "Python %s from %s (%s), home %s", vnum,
+                         path, how, home);
                 return 1;       /* both handles are kept: the library stays for the process */
             }
-            note("%s (%s): Python %.20s, home %s: initialisation failed", path, how, version, home);
+            note("%s (%s): Python %s, home %s: initialisation failed", path, how, vnum, home);
             return 0;           /* a failed initialisation is not undone: stop here */
         }
     }
@@ -661,8 +662,8 @@ static int ensure_python(const char *resource_location)
         const char *(*get_version)(void) = (const char *(*)(void))dlsym(RTLD_DEFAULT, "Py_GetVersion");
         const char *version = get_version ? get_version() : "?";
         if (minor_of(version) < MIN_MINOR) {
-            note("the host process's Python (%s): Python %.20s is older than 3.%d", where, version,
-                 MIN_MINOR);
+            note("the host process's Python (%s): Python %.*s is older than 3.%d", where,
+                 (int)strcspn(version, " "), version, MIN_MINOR);
             return 0;
         }
         if (host_has()) {
@@ -1071,7 +1072,7 @@ FMI2_Export fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
                                   visible, loggingOn);
     if (!oc->inner) {
         snprintf(message, sizeof message, "orbatt FMU binary: pythonfmu could not create the slave "
-                 "in %s (its message, if any, is above); the FMU needs only the standard library; "
+                 "in %s (its message, if any, is above); "
                  "%s chooses another Python", python_used, OVERRIDE_VARIABLE);
         log_to_host(functions, instanceName, fmi2Fatal, "logStatusFatal", message);
         free(oc);
