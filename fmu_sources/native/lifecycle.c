@@ -172,6 +172,7 @@ typedef int PyGILState_STATE;           /* an enum in Python.h: int-sized */
     X(void, PyErr_Clear, (void)) \
     X(PyObject *, PyErr_Occurred, (void)) \
     X(void, PyErr_Fetch, (PyObject **, PyObject **, PyObject **)) \
+    X(void, PyErr_NormalizeException, (PyObject **, PyObject **, PyObject **)) \
     X(PyObject *, PyUnicode_InternFromString, (const char *)) \
     X(const char *, PyUnicode_AsUTF8AndSize, (PyObject *, Py_ssize_t *)) \
     X(PyObject *, PyTuple_New, (Py_ssize_t)) \
@@ -183,6 +184,7 @@ typedef int PyGILState_STATE;           /* an enum in Python.h: int-sized */
     X(PyObject *, PyLong_FromUnsignedLong, (unsigned long)) \
     X(PyObject *, PyFloat_FromDouble, (double)) \
     X(double, PyFloat_AsDouble, (PyObject *)) \
+    X(PyObject *, Py_CompileString, (const char *, const char *, int)) \
     X(void, Py_InitializeEx, (int)) \
     X(PyThreadState *, PyEval_SaveThread, (void))
 
@@ -936,6 +938,7 @@ static fmi2Status fast_error(orbatt_component *oc, const char *function)
 {
     PyObject *type, *value, *tb;
     py.PyErr_Fetch(&type, &value, &tb);
+    py.PyErr_NormalizeException(&type, &value, &tb);
     PyObject *text = value ? py.PyObject_Str(value) : NULL;
     const char *msg = text ? py.PyUnicode_AsUTF8AndSize(text, NULL) : NULL;
     fast_log_error(oc, function, msg ? msg : "(no message)");
@@ -1042,6 +1045,68 @@ static fmi2Status fast_do_step(orbatt_component *oc, fmi2Real t, fmi2Real h)
     return st;
 }
 
+/*
+ * The slave script pythonfmu will run: resources/slavemodule.txt names the module, and
+ * resources/<module>.py must exist and compile. pythonfmu 0.7 checks neither: a missing script
+ * makes its findClass return NULL with no Python error set, which it then calls (a segfault
+ * in PyObject_Call); a syntax error makes it call Py_Finalize in the middle of the host's
+ * run. Compiling it here once per instantiation (under the GIL, a few kB) turns both into
+ * one message. 1: fine; 0: `why` says what is wrong.
+ */
+static int check_slave_script(const char *location, char *why, size_t size)
+{
+    char resources[PATH_MAX], path[PATH_MAX + 32], module[256];
+    resources_folder(location, resources, sizeof resources);
+    snprintf(path, sizeof path, "%s/slavemodule.txt", resources);
+    FILE *f = fopen(path, "r");
+    if (!f || !fgets(module, sizeof module, f)) {
+        snprintf(why, size, "%s: cannot read: %s", path, f ? "empty" : strerror(errno));
+        if (f)
+            fclose(f);
+        return 0;
+    }
+    fclose(f);
+    module[strcspn(module, "\r\n")] = '\0';
+    snprintf(path, sizeof path, "%s/%s.py", resources, module);
+    f = fopen(path, "rb");
+    char *text = NULL;
+    long n = -1;
+    if (f && fseek(f, 0, SEEK_END) == 0 && (n = ftell(f)) >= 0 && fseek(f, 0, SEEK_SET) == 0 &&
+        (text = malloc((size_t)n + 1)) != NULL && fread(text, 1, (size_t)n, f) == (size_t)n) {
+        text[n] = '\0';
+    } else {
+        snprintf(why, size, "the slave script %s (named by slavemodule.txt): cannot read: %s", path,
+                 f ? "read error" : strerror(errno));
+        free(text);
+        text = NULL;
+    }
+    if (f)
+        fclose(f);
+    if (!text)
+        return 0;
+    int ok = 1;
+    PyGILState_STATE g = py.PyGILState_Ensure();
+    PyObject *code = py.Py_CompileString(text, path, 257 /* Py_file_input */);
+    if (!code) {
+        PyObject *type, *value, *tb;
+        py.PyErr_Fetch(&type, &value, &tb);
+        py.PyErr_NormalizeException(&type, &value, &tb);  /* a SyntaxError, not its args tuple */
+        PyObject *str = value ? py.PyObject_Str(value) : NULL;
+        const char *msg = str ? py.PyUnicode_AsUTF8AndSize(str, NULL) : NULL;
+        snprintf(why, size, "the slave script %s does not compile: %s", path, msg ? msg : "?");
+        Py_XDECREF(str);
+        Py_XDECREF(type);
+        Py_XDECREF(value);
+        Py_XDECREF(tb);
+        py.PyErr_Clear();
+        ok = 0;
+    }
+    Py_XDECREF(code);
+    py.PyGILState_Release(g);
+    free(text);
+    return ok;
+}
+
 static void log_to_host(const fmi2CallbackFunctions *functions, fmi2String instanceName,
                         fmi2Status status, const char *category, const char *message)
 {
@@ -1060,6 +1125,13 @@ FMI2_Export fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
     char message[sizeof load_error + 64];
     if (!ensure_loaded(fmuResourceLocation)) {
         snprintf(message, sizeof message, "orbatt FMU binary: %s", load_error);
+        log_to_host(functions, instanceName, fmi2Fatal, "logStatusFatal", message);
+        return NULL;
+    }
+    char why[2 * PATH_MAX];
+    if (have_fast_api && !check_slave_script(fmuResourceLocation, why, sizeof why)) {
+        snprintf(message, sizeof message, "orbatt FMU binary: %s: the FMU's resources/ folder is "
+                 "damaged (rebuild or re-extract it); %s", why, python_used);
         log_to_host(functions, instanceName, fmi2Fatal, "logStatusFatal", message);
         return NULL;
     }

@@ -7,14 +7,26 @@ reason, except under CI (``CI=true``), where an absent tool is a failure.
 
 valgrind runs write XML (``--xml=yes``) so that every error is read with its stacks: an error
 is *ours* when a frame of any of its stacks lies in an FMU binary (``binaries/linux64/``).
+
+A host runs as another machine would see it: :func:`plain_env` (``env -i PATH=/usr/bin:/bin``),
+and :func:`hidden_python` wraps a command so that it runs in a mount namespace where the Python
+that built the FMUs and every virtual environment are hidden (root and ``unshare`` needed).
 """
 import os
+import re
+import shlex
 import shutil
 import subprocess
+import sys
 import xml.etree.ElementTree as ET
+import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
+from fmpy import read_model_description
+
+from interop_cases import CASES
 
 ROOT = Path(__file__).resolve().parents[2]
 TOOLS_ENV = "ORBATT_C_HOSTS"
@@ -66,7 +78,152 @@ def host_env(home):
     return {"PATH": "/usr/bin:/bin", "HOME": str(home), "LANG": "C.UTF-8", **embedded_python_env()}
 
 
-def run_valgrind(cmd, xml_file, env, cwd, timeout=600, suppress=True, suppressions=None):
+#: the PATH of ``env -i PATH=/usr/bin:/bin``: a C host's whole environment in the no-set-up runs
+PLAIN_PATH = "/usr/bin:/bin"
+#: the FMU's record of the Python that built it (master/fmi/build.py PYTHON_RECORD)
+PYTHON_RECORD = "resources/orbatt-python.txt"
+#: where a libpython3.X.so.1.0 may be (lifecycle.c SYSTEM_LIBRARY_DIRS, and the loader's own)
+SYSTEM_LIBRARY_DIRS = ("/usr/local/lib", "/usr/local/lib64", "/usr/lib/x86_64-linux-gnu", "/usr/lib64",
+                       "/usr/lib", "/lib/x86_64-linux-gnu", "/lib64", "/lib")
+
+
+def plain_env():
+    """``env -i PATH=/usr/bin:/bin``: no LD_PRELOAD, PYTHONHOME, PYTHONPATH, not even HOME."""
+    return {"PATH": PLAIN_PATH}
+
+
+def build_record(fmu):
+    """{key: value} of the FMU's resources/orbatt-python.txt (library, home, version)."""
+    with zipfile.ZipFile(fmu) as z:
+        text = z.read(PYTHON_RECORD).decode()
+    return dict(ln.split("=", 1) for ln in text.splitlines() if "=" in ln and not ln.startswith("#"))
+
+
+def python_folders_to_hide(fmus):
+    """The build Python's installation (a pyenv root as a whole), this process's venv, every
+    venv of this checkout and of its sibling worktrees, and what the FMUs' records name."""
+    out = {Path(sys.prefix), Path(sys.base_prefix)}
+    base = Path(sys.base_prefix)
+    if base.parent.name == "versions":                   # pyenv: <root>/versions/<version>
+        out.add(base.parent.parent)
+    for fmu in fmus:
+        rec = build_record(fmu)
+        out.add(Path(rec["home"]))
+        if rec.get("library"):
+            out.add(Path(rec["library"]).parent)
+    for folder in (ROOT, *ROOT.parent.iterdir()) if ROOT.parent.is_dir() else (ROOT,):
+        for venv in (folder, *(folder.iterdir() if folder.is_dir() else ())):
+            if (venv / "pyvenv.cfg").is_file():
+                out.add(venv)
+    system = {Path(p) for p in ("/", "/usr", "/usr/local", "/usr/lib", "/lib", "/bin", "/usr/bin")}
+    clash = sorted(str(p) for p in out if p in system)
+    if clash:
+        unavailable(f"the build Python lives in {', '.join(clash)}: it cannot be hidden from a host")
+    # outermost first: a folder inside one already hidden needs no mount of its own
+    kept = []
+    for p in sorted(out, key=lambda p: len(p.parts)):
+        if p.is_dir() and not any(p.is_relative_to(k) for k in kept):
+            kept.append(p)
+    return kept
+
+
+def system_libpythons():
+    """Every libpython3*.so* file (resolved) in the system's library folders."""
+    found = set()
+    for d in SYSTEM_LIBRARY_DIRS:
+        for f in Path(d).glob("libpython3*.so*") if Path(d).is_dir() else ():
+            found.add(f.resolve())
+    return sorted(str(f) for f in found if f.is_file())
+
+
+def require_namespaces():
+    """Skip (fail under CI) unless this process can make a mount namespace (root, unshare)."""
+    if os.geteuid() != 0:
+        unavailable("hiding the build Python needs root (unshare -m, mount -t tmpfs)")
+    if not shutil.which("unshare"):
+        unavailable("unshare (util-linux) is not installed")
+    r = subprocess.run(["unshare", "-m", "--propagation", "private", "true"], capture_output=True, text=True)
+    if r.returncode != 0:
+        unavailable(f"unshare -m does not work here: {r.stderr.strip()}")
+
+
+def hidden_python(cmd, hide, blank=()):
+    """``cmd`` run by ``unshare -m`` with a tmpfs over every folder of ``hide`` and /dev/null over
+    every file of ``blank`` (visible to ``cmd`` only; the mounts end with it)."""
+    mounts = [f"mount -t tmpfs -o size=1m tmpfs {shlex.quote(str(d))}" for d in hide]
+    mounts += [f"mount --bind /dev/null {shlex.quote(str(f))}" for f in blank]
+    script = " && ".join(mounts + ['exec "$@"'])
+    return ["unshare", "-m", "--propagation", "private", "/bin/sh", "-c", script, "hidden", *map(str, cmd)]
+
+
+def format_value(value, var):
+    """A start value as the C hosts' command lines and CSV files take it."""
+    if var.type == "Boolean":
+        return "true" if value else "false"
+    return repr(float(value))
+
+
+def case_of(model, fmu_paths):
+    """(FMU path, (start values, outputs, step [s], steps)) of ``model``'s case."""
+    if model not in CASES:
+        pytest.fail(f"no case for {model} in tests/interop/interop_cases.py: add one")
+    return fmu_paths[model], CASES[model]
+
+
+def fmusim_cmd(exe, model, fmu_paths, out_csv, log_level="warning"):
+    """fmusim on ``model``'s case: every start value set, every output written to ``out_csv``."""
+    fmu, (start, outputs, h, n) = case_of(model, fmu_paths)
+    md = {v.name: v for v in read_model_description(fmu).modelVariables}
+    cmd = [str(exe), "--interface-type", "cs", "--stop-time", repr(n * h), "--output-interval", repr(h),
+           "--logging-on", "--log-level", log_level, "--output-file", str(out_csv)]
+    for name, value in start.items():
+        cmd += ["--start-value", name, format_value(value, md[name])]
+    for name in outputs:
+        cmd += ["--output-variable", name]
+    return cmd + [str(fmu)]
+
+
+def checker_cmd(exe, fmu, tmp_path, h, n, inputs_csv=None):
+    """fmuCheck.linux64: ``n`` steps of ``h``, output to tmp_path/checker.csv, inputs from a CSV."""
+    cmd = [str(exe), "-h", repr(h), "-s", repr(n * h), "-n", "0", "-l", "3", "-t", str(tmp_path),
+           "-o", str(tmp_path / "checker.csv")]
+    if inputs_csv:
+        cmd += ["-i", str(inputs_csv)]
+    return cmd + [str(fmu)]
+
+
+def checker_case_inputs(model, fmu_paths, csv):
+    """Write the case's inputs (a row at every communication point) to ``csv``; the inputs."""
+    fmu, (start, outputs, h, n) = case_of(model, fmu_paths)
+    md = {v.name: v for v in read_model_description(fmu).modelVariables}
+    inputs = {k: v for k, v in start.items() if md[k].causality == "input"}
+    assert inputs, f"the {model} case sets no input: the checker run would test nothing of ours"
+    names = sorted(inputs, key=lambda k: md[k].valueReference)
+    row = ",".join(format_value(inputs[k], md[k]) for k in names)
+    csv.write_text("time," + ",".join(names) + "\n" + "".join(f"{k * h!r},{row}\n" for k in range(n + 1)))
+    return inputs
+
+
+def checker_counts(text):
+    """(FMU-reported warnings+errors, checker warnings, checker errors) from its summary."""
+    fmu = re.search(r"FMU reported:\s+(\d+) warning\(s\) and error\(s\)", text)
+    w = re.search(r"(\d+) Warning\(s\)", text)
+    e = re.search(r"(\d+) Error\(s\)", text)
+    assert fmu and w and e, text[-2000:]
+    return int(fmu.group(1)), int(w.group(1)), int(e.group(1))
+
+
+def assert_matches(got, ref, outputs, who, rtol):
+    """``got`` equals fmpy's ``ref`` at every point to ``rtol`` (0: bit for bit)."""
+    t, t_ref = np.array(got["time"]), np.array(ref["time"])
+    assert len(t) == len(t_ref) and np.allclose(t, t_ref, rtol=1e-12, atol=1e-9), (who, t[:3], t_ref[:3])
+    for name in outputs:
+        a, b = np.array(got[name]), np.array(ref[name])
+        assert np.allclose(a, b, rtol=rtol, atol=0.0), \
+            f"{who}: {name} differs from fmpy by {np.max(np.abs(a - b)):.3g}"
+
+
+def run_valgrind(cmd, xml_file, env, cwd, timeout=600, suppress=True, suppressions=None, wrap=None):
     """Run ``cmd`` under valgrind memcheck; (completed process, list of error dicts).
 
     Errors are invalid reads/writes/frees, uses of uninitialised values and the like; leaks
@@ -76,12 +233,15 @@ def run_valgrind(cmd, xml_file, env, cwd, timeout=600, suppress=True, suppressio
     Each error is ``{"kind", "what", "objs"}``: ``objs`` the objects of every frame of
     every stack of the error (where it happened, where the block was freed/allocated).
     ``suppress`` False: without ``valgrind-ld.supp`` (to show what it hides); ``suppressions``:
-    another copy of it (the one an FMU ships in ``documentation/``).
+    another copy of it (the one an FMU ships in ``documentation/``); ``wrap``: a function of the
+    whole valgrind command line that returns the one to run (:func:`hidden_python`).
     """
     vg = require_valgrind()
     supp = [f"--suppressions={suppressions or SUPPRESSIONS}"] if suppress else []
     full = [vg, "--tool=memcheck", "--leak-check=no", *supp, "--xml=yes",
             f"--xml-file={xml_file}", *map(str, cmd)]
+    if wrap:
+        full = wrap(full)
     r = subprocess.run(full, env=env, cwd=cwd, capture_output=True, text=True, timeout=timeout)
     return r, valgrind_errors(xml_file)
 

@@ -1,9 +1,11 @@
 """Every FMU of the registry in two FMI hosts written in C, against fmpy, and under valgrind.
 
 Hosts (``native_hosts.tools_dir()``, see its README): ``fmusim`` (Reference FMUs v0.0.39) and
-the FMI Compliance Checker ``fmuCheck.linux64`` (FMI Library 2.0.3). A pythonfmu FMU embeds
-CPython, so the host gets ``LD_PRELOAD``/``PYTHONHOME``/``PYTHONPATH``
-(``master.interop.embedded_python_env``) and a minimal PATH.
+the FMI Compliance Checker ``fmuCheck.linux64`` (FMI Library 2.0.3). Here the host gets
+``LD_PRELOAD``/``PYTHONHOME``/``PYTHONPATH`` (``master.interop.embedded_python_env``, the
+override for unusual installations, ``python -m master.interop env``) and a minimal PATH; the
+same hosts with no set-up at all, and with the build Python hidden, are
+test_c_hosts_no_setup.py.
 
 * fmusim sets every start value of the case (parameters, inputs, a non-default Boolean) with
   ``--start-value``; the checker reads the case's inputs from a CSV file (it sets no
@@ -20,21 +22,19 @@ CPython, so the host gets ``LD_PRELOAD``/``PYTHONHOME``/``PYTHONPATH``
 
 Tools absent: skip with the reason; under CI (``CI=true``) fail (``native_hosts``).
 """
-import re
 import shutil
 import subprocess
 import sys
 import zipfile
 
-import numpy as np
 import pytest
-from fmpy import read_model_description
 
 from interop_cases import CASES, check_nontrivial
 from master.fmi.build import MODELS
 from master.interop.hosts import run_fmu_fmpy
 from once import once_per_session
-from native_hosts import describe, host_env, ours, read_csv, require_tool, run_valgrind
+from native_hosts import (assert_matches, case_of, checker_case_inputs, checker_cmd, checker_counts,
+                          describe, fmusim_cmd, host_env, ours, read_csv, require_tool, run_valgrind)
 
 pytestmark = pytest.mark.interop
 
@@ -44,87 +44,35 @@ FMUSIM = "fmusim"
 VALGRIND_STEPS = 2
 
 
-def _case(model, fmu_paths):
-    if model not in CASES:
-        pytest.fail(f"no case for {model} in tests/interop/interop_cases.py: add one")
-    return fmu_paths[model], CASES[model]
-
-
-def _format(value, var):
-    if var.type == "Boolean":
-        return "true" if value else "false"
-    return repr(float(value))
-
-
-def _assert_matches(got, ref, outputs, who, rtol):
-    """``got`` equals fmpy's ``ref`` at every point to ``rtol`` (0: bit for bit)."""
-    t, t_ref = np.array(got["time"]), np.array(ref["time"])
-    assert len(t) == len(t_ref) and np.allclose(t, t_ref, rtol=1e-12, atol=1e-9), (who, t[:3], t_ref[:3])
-    for name in outputs:
-        a, b = np.array(got[name]), np.array(ref[name])
-        assert np.allclose(a, b, rtol=rtol, atol=0.0), \
-            f"{who}: {name} differs from fmpy by {np.max(np.abs(a - b)):.3g}"
-
-
-def _checker_counts(text):
-    """(FMU-reported warnings+errors, checker warnings, checker errors) from its summary."""
-    fmu = re.search(r"FMU reported:\s+(\d+) warning\(s\) and error\(s\)", text)
-    w = re.search(r"(\d+) Warning\(s\)", text)
-    e = re.search(r"(\d+) Error\(s\)", text)
-    assert fmu and w and e, text[-2000:]
-    return int(fmu.group(1)), int(w.group(1)), int(e.group(1))
-
-
-def _checker_cmd(exe, fmu, tmp_path, h, n, inputs_csv=None):
-    cmd = [exe, "-h", repr(h), "-s", repr(n * h), "-n", "0", "-l", "3", "-t", str(tmp_path),
-           "-o", str(tmp_path / "checker.csv")]
-    if inputs_csv:
-        cmd += ["-i", str(inputs_csv)]
-    return cmd + [str(fmu)]
-
-
 @pytest.mark.parametrize("model", MODELS)
 def test_fmusim_matches_fmpy(model, fmu_paths, tmp_path):
     exe = require_tool(FMUSIM)
-    fmu, (start, outputs, h, n) = _case(model, fmu_paths)
-    md = {v.name: v for v in read_model_description(fmu).modelVariables}
-    cmd = [exe, "--interface-type", "cs", "--stop-time", repr(n * h), "--output-interval", repr(h),
-           "--logging-on", "--log-level", "warning", "--output-file", str(tmp_path / "fmusim.csv")]
-    for name, value in start.items():
-        cmd += ["--start-value", name, _format(value, md[name])]
-    for name in outputs:
-        cmd += ["--output-variable", name]
-    r = subprocess.run(cmd + [str(fmu)], env=host_env(tmp_path), cwd=tmp_path, capture_output=True,
-                       text=True, timeout=300)
+    fmu, (start, outputs, h, n) = case_of(model, fmu_paths)
+    r = subprocess.run(fmusim_cmd(exe, model, fmu_paths, tmp_path / "fmusim.csv"), env=host_env(tmp_path),
+                       cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, (r.returncode, r.stdout[-1000:], r.stderr[-2000:])
     assert not (r.stdout + r.stderr).strip(), r.stdout[-1000:] + r.stderr[-2000:]   # no warning, no error
     ref = run_fmu_fmpy(fmu, start, outputs, h, n)
     check_nontrivial(model, ref)
     # fmusim writes 16 significant digits (%.16g): 5e-16 relative at most
-    _assert_matches(read_csv(tmp_path / "fmusim.csv"), ref, outputs, f"fmusim {model}", rtol=1e-15)
+    assert_matches(read_csv(tmp_path / "fmusim.csv"), ref, outputs, f"fmusim {model}", rtol=1e-15)
 
 
 @pytest.mark.parametrize("model", MODELS)
 def test_compliance_checker_matches_fmpy(model, fmu_paths, tmp_path):
     exe = require_tool(CHECKER)
-    fmu, (start, outputs, h, n) = _case(model, fmu_paths)
-    md = {v.name: v for v in read_model_description(fmu).modelVariables}
-    inputs = {k: v for k, v in start.items() if md[k].causality == "input"}
-    assert inputs, f"the {model} case sets no input: the checker run would test nothing of ours"
-    csv = tmp_path / "inputs.csv"
-    names = sorted(inputs, key=lambda k: md[k].valueReference)
-    row = ",".join(_format(inputs[k], md[k]) for k in names)
-    csv.write_text("time," + ",".join(names) + "\n" + "".join(f"{k * h!r},{row}\n" for k in range(n + 1)))
-    r = subprocess.run(_checker_cmd(exe, fmu, tmp_path, h, n, csv), env=host_env(tmp_path),
+    fmu, (start, outputs, h, n) = case_of(model, fmu_paths)
+    inputs = checker_case_inputs(model, fmu_paths, tmp_path / "inputs.csv")
+    r = subprocess.run(checker_cmd(exe, fmu, tmp_path, h, n, tmp_path / "inputs.csv"), env=host_env(tmp_path),
                        cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, (r.returncode, r.stdout[-1000:], r.stderr[-2000:])
-    assert _checker_counts(r.stdout + r.stderr) == (0, 0, 0), r.stdout[-2000:] + r.stderr[-2000:]
+    assert checker_counts(r.stdout + r.stderr) == (0, 0, 0), r.stdout[-2000:] + r.stderr[-2000:]
     ref = run_fmu_fmpy(fmu, inputs, outputs, h, n)
     idle = run_fmu_fmpy(fmu, {}, outputs, h, n)
     assert any(ref[k] != idle[k] for k in outputs), f"{model}: the inputs change no output"
     # the checker writes 17 (%.16E): bit for bit. Its inputs interpolate linearly between the
     # rows of the CSV file, so every communication point has a row (no rounding in between)
-    _assert_matches(read_csv(tmp_path / "checker.csv"), ref, outputs, f"{CHECKER} {model}", rtol=0.0)
+    assert_matches(read_csv(tmp_path / "checker.csv"), ref, outputs, f"{CHECKER} {model}", rtol=0.0)
 
 
 def _shipped_suppressions(fmu, folder):
@@ -150,7 +98,7 @@ def checker_under_valgrind(fmu_paths, tmp_path_factory):
         d = tmp_path_factory.mktemp(f"vg_{model}")
         h = CASES[model][2] if model in CASES else 1.0
         supp = _shipped_suppressions(fmu_paths[model], d)
-        return run_valgrind(_checker_cmd(exe, fmu_paths[model], d, h, VALGRIND_STEPS), d / "vg.xml",
+        return run_valgrind(checker_cmd(exe, fmu_paths[model], d, h, VALGRIND_STEPS), d / "vg.xml",
                             host_env(d), d, suppressions=supp)
     def run_all(_folder):
         with ThreadPoolExecutor(max_workers=2) as pool:
@@ -163,7 +111,7 @@ def checker_under_valgrind(fmu_paths, tmp_path_factory):
 def test_compliance_checker_under_valgrind_reports_no_error(model, checker_under_valgrind):
     r, errors = checker_under_valgrind[model]
     assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
-    assert _checker_counts(r.stdout + r.stderr) == (0, 0, 0), r.stdout[-2000:]
+    assert checker_counts(r.stdout + r.stderr) == (0, 0, 0), r.stdout[-2000:]
     assert not errors, f"{len(errors)} memcheck error(s) with {model}:\n{describe(errors)}"
 
 
@@ -177,7 +125,7 @@ def test_what_the_suppression_hides_is_the_loaders_and_comes_with_numpy_alone(fm
     strncmp/is_dst reads (no frame in an FMU binary), and a bare ``python -c "import numpy"``,
     with no FMU and no orbatt, reports the same: the suppression hides nothing of ours."""
     exe = require_tool(CHECKER)
-    r, errors = run_valgrind(_checker_cmd(exe, fmu_paths["WheelRigidBody"], tmp_path, 1.0, VALGRIND_STEPS),
+    r, errors = run_valgrind(checker_cmd(exe, fmu_paths["WheelRigidBody"], tmp_path, 1.0, VALGRIND_STEPS),
                              tmp_path / "vg.xml", host_env(tmp_path), tmp_path, suppress=False)
     assert r.returncode == 0, r.stderr[-2000:]
     assert errors and all(_is_loader_strncmp(e) for e in errors), describe(errors)
@@ -219,7 +167,7 @@ def test_control_fmu_is_clean_in_both_hosts_under_valgrind(tmp_path):
     exe = require_tool(CHECKER)
     sim = require_tool(FMUSIM)
     fmu = exe.parent / "BouncingBall.fmu"
-    r, errors = run_valgrind(_checker_cmd(exe, fmu, tmp_path, 0.1, 10), tmp_path / "chk.xml",
+    r, errors = run_valgrind(checker_cmd(exe, fmu, tmp_path, 0.1, 10), tmp_path / "chk.xml",
                              host_env(tmp_path), tmp_path)
     assert r.returncode == 0 and not errors, (r.returncode, describe(errors))
     r, errors = run_valgrind([sim, "--interface-type", "cs", "--stop-time", "1", str(fmu)],
@@ -247,7 +195,7 @@ def test_valgrind_sees_the_unwrapped_pythonfmu_binary(fmu_paths, tmp_path):
     library removes), so the clean runs above are not clean by blindness."""
     exe = require_tool(CHECKER)
     fmu = _unwrapped(fmu_paths["KeplerOrbit"], "KeplerOrbit", tmp_path / "KeplerOrbit.fmu")
-    r, errors = run_valgrind(_checker_cmd(exe, fmu, tmp_path, 10.0, VALGRIND_STEPS), tmp_path / "vg.xml",
+    r, errors = run_valgrind(checker_cmd(exe, fmu, tmp_path, 10.0, VALGRIND_STEPS), tmp_path / "vg.xml",
                              host_env(tmp_path), tmp_path)
     assert any(e["kind"] == "InvalidRead" and "finalizePythonInterpreter" in e["fns"]
                and "_dl_fini" in e["fns"] for e in errors), describe(errors)
@@ -298,9 +246,13 @@ def test_plain_fmpy_process_under_valgrind_has_no_error_in_our_binaries(fmu_path
     assert not mine, f"{len(mine)} memcheck error(s) in the FMU binaries:\n{describe(mine)}"
 
 
-def _exports(lib):
+def _exports(lib, undefined=False):
+    """The functions ``lib`` exports (``undefined``: the symbols it takes from the process)."""
     nm = shutil.which("nm")
     assert nm, "nm (binutils, installed with gcc) is needed to list a library's exports"
+    if undefined:
+        out = subprocess.run([nm, "-D", "--undefined-only", str(lib)], capture_output=True, text=True, check=True)
+        return {ln.split()[-1] for ln in out.stdout.splitlines() if ln.strip()}
     out = subprocess.run([nm, "-D", "--defined-only", str(lib)], capture_output=True, text=True, check=True)
     return {ln.split()[-1] for ln in out.stdout.splitlines() if " T " in ln}
 
@@ -308,7 +260,8 @@ def _exports(lib):
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the life-cycle library is Linux only")
 def test_every_fmu_binary_is_the_life_cycle_library_over_pythonfmus(fmu_paths, tmp_path):
     """binaries/linux64/<Model>.so is ours: it exports every function of pythonfmu's export
-    library (shipped next to it), is never unloaded (NODELETE) and needs Python from the host."""
+    library (shipped next to it), is never unloaded (NODELETE), and has no Python symbol at link
+    time (it finds a Python itself where the host has none, lifecycle.c)."""
     for model in MODELS:
         d = tmp_path / model
         with zipfile.ZipFile(fmu_paths[model]) as z:
@@ -316,8 +269,14 @@ def test_every_fmu_binary_is_the_life_cycle_library_over_pythonfmus(fmu_paths, t
         ours_so, theirs = d / f"binaries/linux64/{model}.so", d / "binaries/linux64/libpythonfmu-export.so"
         assert _exports(theirs) >= {"fmi2Instantiate", "fmi2DoStep", "finalizePythonInterpreter"}
         assert _exports(ours_so) == {n for n in _exports(theirs) if n.startswith("fmi2")} | {"finalizePythonInterpreter"}
-        dyn = subprocess.run(["readelf", "-d", "--dyn-syms", str(ours_so)], capture_output=True, text=True).stdout
-        assert "NODELETE" in dyn and "Py_IsInitialized" in dyn, dyn[-1500:]
+        dyn = subprocess.run(["readelf", "-d", str(ours_so)], capture_output=True, text=True).stdout
+        assert "NODELETE" in dyn and "libpython" not in dyn, dyn[-1500:]
+        # it loads into any process: no Python symbol at link time (the C API comes by dlsym)
+        undefined = subprocess.run(["nm", "-D", "--undefined-only", str(ours_so)], capture_output=True,
+                                   text=True, check=True).stdout.split()
+        assert not [u for u in undefined if u.startswith(("Py", "_Py"))], undefined
+        assert {"Py_IsInitialized", "Py_Initialize"} <= _exports(theirs, undefined=True), \
+            "pythonfmu's library no longer takes the C API from the process: see lifecycle.c"
 
 
 def test_build_reports_a_failing_c_compiler_in_one_line(monkeypatch):
