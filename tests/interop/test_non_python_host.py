@@ -1,10 +1,9 @@
 """The SSP run by a C++ host, the ``ecos`` command line tool shipped in the ecospy wheel.
 
-pythonfmu's binary does not link libpython; a non-Python host must preload
-it and point PYTHONHOME at the interpreter's base installation
-(``master.interop.embedded_python_env``). The run uses a minimal PATH
-(/usr/bin:/bin) so that the embedded interpreter cannot find our Python by
-accident, and must reproduce the in-process ecospy run of the same archive.
+The FMUs' binary (fmu_sources/native/lifecycle.c) finds a Python itself in a host that has
+none: the run gets ``env -i PATH=/usr/bin:/bin`` and no other variable, and once more with
+the override of ``master.interop.embedded_python_env`` (LD_PRELOAD, PYTHONHOME, PYTHONPATH),
+and must reproduce the in-process ecospy run of the same archive.
 """
 import os
 import shutil
@@ -48,10 +47,15 @@ def _assert_clean_exit(r):
         assert sign not in r.stderr, r.stderr[-2000:]
 
 
-def test_ecos_cli_runs_the_ssp_with_embedded_python_env(tmp_path, fmu_paths):
+@pytest.mark.parametrize("setup", ["none", "embedded_python_env"])
+def test_ecos_cli_runs_the_ssp(setup, tmp_path, fmu_paths):
+    """``none``: ``env -i PATH=/usr/bin:/bin``, no variable at all (the FMUs' binary finds a
+    Python itself); ``embedded_python_env``: the override of ``python -m master.interop env``."""
     exe = _ecos(tmp_path)
     info = export_ssp(ROOT / "scenarios" / "paper_coupled.toml", tmp_path / "pc.ssp", overrides=["run.orbits=0.02"])
-    env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path), **embedded_python_env()}
+    env = {"PATH": "/usr/bin:/bin"}
+    if setup != "none":
+        env.update(HOME=str(tmp_path), **embedded_python_env())
     run = tmp_path / "run"
     run.mkdir()
     r = subprocess.run(_simulate_cmd(exe, info, info["stop_time"]), cwd=run, env=env, capture_output=True,
@@ -85,7 +89,7 @@ def test_ecos_cli_under_valgrind_reports_no_error_from_our_fmus(tmp_path, fmu_pa
     from native_hosts import describe, ours, run_valgrind
     exe = _ecos(tmp_path)
     info = export_ssp(ROOT / "scenarios" / "paper_coupled.toml", tmp_path / "pc.ssp", overrides=["run.orbits=0.02"])
-    env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path), **embedded_python_env()}
+    env = {"PATH": "/usr/bin:/bin"}           # no set-up: the FMUs' binary finds a Python itself
     run = tmp_path / "run"
     run.mkdir()
     r, errors = run_valgrind(_simulate_cmd(exe, info, 10 * info["step_size"]), tmp_path / "vg.xml", env, run)
