@@ -22,6 +22,50 @@ def host_note(model):
     return f"This FMU is a pythonfmu FMU: it runs in the host's Python, {need}."
 
 
+#: "Which Python it runs in": the search of the Linux binary (fmu_sources/native/lifecycle.c)
+#: and what a Windows host needs; a (heading, paragraphs, numbered list, paragraphs after) tuple
+PYTHON_SEARCH = (
+    "Which Python it runs in",
+    ["In a Python host (fmpy, ecospy, libcosimpy) the model runs in the host's own interpreter. "
+     "Any other host on Linux needs no set-up: the FMU's binary (binaries/linux64/<Model>.so) "
+     "finds a CPython 3.10 or later itself, and needs nothing else of it but what this page's first "
+     "paragraph says. It tries, in this order:"],
+    ["ORBATT_FMU_PYTHON: a python executable or a libpython3.X.so path. When set, it is the only "
+     "candidate (a wrong one is reported, never replaced).",
+     "the Python that built this FMU, recorded in resources/orbatt-python.txt;",
+     "the system's libpython3.X.so.1.0 (Debian/Ubuntu: apt-get install libpython3.11), the build's "
+     "3.X first, then the newest: by the dynamic loader's search, then in /usr/local/lib, "
+     "/usr/local/lib64, /usr/lib/<multiarch>, /usr/lib64 and /usr/lib;",
+     "the python3 on PATH (its sysconfig LIBDIR and INSTSONAME)."],
+    ["The standard library is taken from the installation the library belongs to: PYTHONHOME is "
+     "never needed (one you set is kept; python -m master.interop env of the orbatt project prints "
+     "an LD_PRELOAD/PYTHONHOME override for unusual installations). When no candidate works, or "
+     "resources/ is damaged, fmi2Instantiate returns NULL and the host's log has one message naming "
+     "each candidate and why it failed; the host does not crash.",
+     "Windows (not tried): binaries/win64 is pythonfmu's own binary. It imports python3.dll (the "
+     "stable-ABI forwarder of a 64-bit CPython 3.10 or later) and the Visual C++ 2015-2022 runtime, "
+     "so the host needs such a Python's folder in the DLL search path (the host's folder, or PATH: "
+     "the python.org installer's \"Add python.exe to PATH\"), and the packages this page's first "
+     "paragraph names installed in that Python. It does not search as the Linux binary does."],
+)
+
+
+def python_search_markdown():
+    """The PYTHON_SEARCH section as Markdown lines."""
+    head, before, steps, after = PYTHON_SEARCH
+    return (["", f"## {head}", ""] + [p for b in before for p in (b, "")]
+            + [f"{k}. {s}" for k, s in enumerate(steps, 1)] + [""]
+            + [p for a in after for p in (a, "")][:-1])
+
+
+def python_search_html():
+    """The PYTHON_SEARCH section as HTML."""
+    head, before, steps, after = PYTHON_SEARCH
+    para = lambda ps: "".join(f"<p>{html.escape(p)}</p>" for p in ps)      # noqa: E731
+    items = "".join(f"<li>{html.escape(s)}</li>" for s in steps)
+    return f"<h2>{html.escape(head)}</h2>{para(before)}<ol>{items}</ol>{para(after)}"
+
+
 def role_of(model):
     return MODELS[model].role
 
@@ -40,6 +84,7 @@ def markdown(model):
                   "`valgrind python -c \"import numpy\"` shows too; no frame of this FMU is in its stack. "
                   "`documentation/valgrind-ld.supp` in this FMU suppresses exactly that one: "
                   "`valgrind --suppressions=<unzipped FMU>/documentation/valgrind-ld.supp <host> ...`."]
+    lines += python_search_markdown()
     lines += ["", "## Equations", ""] + [f"- {e}" for e in MODELS[model].equations]
     lines += ["", "## References", ""] + [f"- {r}" for r in REFERENCES]
     return "\n".join(lines) + "\n"
@@ -57,7 +102,7 @@ def html_page(model):
             f"<p>Role: <code>{role_of(model)}</code>. {html.escape(host_note(model))}</p>"
             f"<table border='1' cellspacing='0' cellpadding='3'>"
             f"<tr><th>vr</th><th>name</th><th>causality</th><th>unit</th><th>start</th><th>description</th></tr>"
-            f"{rows}</table><h2>Equations</h2><ul>{eqs}</ul><h2>References</h2><ul>{refs}</ul></body></html>\n")
+            f"{rows}</table>{python_search_html()}<h2>Equations</h2><ul>{eqs}</ul><h2>References</h2><ul>{refs}</ul></body></html>\n")
 
 
 def write_docs(model, folder):
