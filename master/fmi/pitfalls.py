@@ -56,6 +56,44 @@ def _links_libpython(fmu_path):
     return re.search(rb"libpython3\.\d+", data) is not None
 
 
+#: resources/ member our FMUs' Linux binary reads (master/fmi/build.py PYTHON_RECORD): its
+#: presence marks an FMU whose binary finds a Python itself (fmu_sources/native/lifecycle.c)
+_PYTHON_RECORD = "resources/orbatt-python.txt"
+#: the folders lifecycle.c looks in for libpython3.X.so.1.0 besides the dynamic loader's cache
+_SYSTEM_LIBRARY_DIRS = ("/usr/local/lib", "/usr/local/lib64", "/usr/lib/x86_64-linux-gnu",
+                        "/usr/lib/aarch64-linux-gnu", "/usr/lib64", "/usr/lib")
+
+
+def _build_record(fmu_path):
+    """{key: value} of the FMU's build-Python record, or None for a binary that does not search."""
+    with zipfile.ZipFile(fmu_path) as z:
+        if _PYTHON_RECORD not in z.namelist():
+            return None
+        text = z.read(_PYTHON_RECORD).decode("utf-8", "replace")
+    return dict(ln.split("=", 1) for ln in text.splitlines() if "=" in ln and not ln.startswith("#"))
+
+
+def _libpython_a_c_host_finds(record):
+    """What the binary's search would take on this machine (a library path or the override), or
+    None: the override, the recorded library, a system libpython3.X.so.1.0 (the python3 on PATH,
+    its last candidate, may still have one: not asked here)."""
+    import ctypes.util
+    import os
+    from pathlib import Path
+    if os.environ.get("ORBATT_FMU_PYTHON"):
+        return f"ORBATT_FMU_PYTHON={os.environ['ORBATT_FMU_PYTHON']}"
+    if record.get("library") and Path(record["library"]).is_file():
+        return record["library"]
+    for minor in range(20, 9, -1):
+        name = f"libpython3.{minor}.so.1.0"
+        if ctypes.util.find_library(f"python3.{minor}"):
+            return name
+        for d in _SYSTEM_LIBRARY_DIRS:
+            if (Path(d) / name).is_file():
+                return str(Path(d) / name)
+    return None
+
+
 def smoke_instantiate(fmu_path, python=None, timeout=120, env=None):
     """Instantiate and initialise the FMU in a fresh Python process; (ok, last stderr line).
 
@@ -111,16 +149,27 @@ def pythonfmu_warnings(fmu_path, python_check=True, env=None):
         out.append(f"{len(need_iu)} output(s) with initial 'calculated'/'approx' but no "
                    f"ModelStructure/InitialUnknowns (pythonfmu writes none): e.g. {need_iu[0]}; "
                    f"declare outputs with initial='exact' and a start value")
+    record = _build_record(fmu_path) if is_pythonfmu else None
     if cs is not None and cs.needsExecutionTool:
-        out.append("needsExecutionTool=\"true\": the FMU runs Python code in the host's Python "
-                   f"interpreter (pythonfmu); the host's Python needs {_python_needed(md)}")
+        where = ("an embedded CPython >= 3.10 (a Python host's own; in any other host on Linux one "
+                 "the FMU's binary finds itself)" if record is not None else "the host's Python interpreter")
+        out.append(f"needsExecutionTool=\"true\": the FMU runs Python code in {where} (pythonfmu); "
+                   f"that Python needs {_python_needed(md)}")
     reals = [v for v in md.modelVariables if v.type == "Real"]
     no_unit = [v.name for v in reals if not v.unit and not (v.declaredType and v.declaredType.unit)
                and not (v.description or "").startswith("[-]")]
     if no_unit:
         out.append(f"{len(no_unit)} Real variable(s) without a unit and not described as "
                    f"dimensionless: {', '.join(no_unit[:6])}{' …' if len(no_unit) > 6 else ''}")
-    if is_pythonfmu and _links_libpython(fmu_path) is False:
+    if record is not None:
+        found = _libpython_a_c_host_finds(record)
+        if found is None:
+            out.append("a C/C++ host on this machine would find no CPython >= 3.10 for the FMU's binary: "
+                       f"the build's {record.get('library') or '(none recorded)'} is not here and no "
+                       "libpython3.X.so.1.0 is installed (Debian: apt-get install libpython3.11); only "
+                       "the python3 on PATH is left, if it has a shared library. ORBATT_FMU_PYTHON "
+                       "names one (docs/other_tools.md)")
+    elif is_pythonfmu and _links_libpython(fmu_path) is False:
         out.append("the pythonfmu binary does not link libpython: it takes the Python C API from the "
                    "host process. Python hosts (fmpy, ecospy, libcosimpy) work; a C/C++ host needs "
                    "libpython3.x.so preloaded (LD_PRELOAD) and PYTHONHOME/PYTHONPATH set to an "

@@ -24,7 +24,8 @@ from pathlib import Path
 
 import pytest
 
-from interop_cases import CASES, check_nontrivial
+from fmu_archive import rezip
+from interop_cases import check_nontrivial
 from master.fmi.build import MODELS
 from master.interop.hosts import run_fmu_fmpy
 from native_hosts import (PYTHON_RECORD, assert_matches, case_of, checker_case_inputs, checker_cmd,
@@ -159,18 +160,6 @@ def test_no_setup_run_under_valgrind_reports_no_error(host, model, setting, fmu_
 
 
 # ------------------------------------------------------------------------------ failure modes
-def _rezip(fmu, dest, replace):
-    """A copy of ``fmu`` with members replaced ({name: bytes}) or left out ({name: None})."""
-    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
-        for info in zin.infolist():
-            if info.filename in replace:
-                if replace[info.filename] is not None:
-                    zout.writestr(info, replace[info.filename])
-            else:
-                zout.writestr(info, zin.read(info))
-    return dest
-
-
 def _both_hosts(fmu, tmp_path, wrap=lambda cmd: cmd, env=None):
     """{host: completed process} of both hosts on ``fmu`` (two steps of 1 s)."""
     out = {}
@@ -241,7 +230,7 @@ def test_a_python_older_than_the_minimum(fmu_paths, tmp_path):
 def test_a_damaged_build_record_with_no_other_python(fmu_paths, tmp_path, hidden):
     """resources/orbatt-python.txt overwritten with garbage, nothing else to find: the message
     says the record is damaged (and what else was tried)."""
-    fmu = _rezip(fmu_paths["KeplerOrbit"], tmp_path / "KeplerOrbit.fmu", {PYTHON_RECORD: b"\x00garbage\n"})
+    fmu = rezip(fmu_paths["KeplerOrbit"], tmp_path / "KeplerOrbit.fmu", {PYTHON_RECORD: b"\x00garbage\n"})
     runs = _both_hosts(fmu, tmp_path, wrap=lambda cmd: hidden_python(cmd, hidden, system_libpythons()))
     _assert_one_failure_message(runs, NO_PYTHON, f"/{PYTHON_RECORD}: no library=/path line (damaged?)",
                                 "(python3 on PATH): ")
@@ -249,7 +238,7 @@ def test_a_damaged_build_record_with_no_other_python(fmu_paths, tmp_path, hidden
 
 def test_a_damaged_build_record_falls_through_to_the_system_python(fmu_paths, tmp_path, hidden):
     """The same damaged record where the system has a Python: the FMU runs on it."""
-    fmu = _rezip(fmu_paths["KeplerOrbit"], tmp_path / "KeplerOrbit.fmu", {PYTHON_RECORD: b"\x00garbage\n"})
+    fmu = rezip(fmu_paths["KeplerOrbit"], tmp_path / "KeplerOrbit.fmu", {PYTHON_RECORD: b"\x00garbage\n"})
     exe = require_tool(FMUSIM)
     r = _run(hidden_python([exe, "--interface-type", "cs", "--stop-time", "2", "--output-interval", "1",
                             "--logging-on", "--log-level", "ok", "--output-file", tmp_path / "o.csv", fmu],
@@ -276,7 +265,7 @@ def test_a_slave_that_cannot_be_created(damage, fmu_paths, tmp_path):
     Py_Finalize on the second; the binary checks the script first. Each: one message naming
     the Python in use, and fmi2Instantiate returns NULL."""
     data, override, words = DAMAGED_SLAVES[damage]
-    fmu = _rezip(fmu_paths["KeplerOrbit"], tmp_path / "KeplerOrbit.fmu", {"resources/KeplerOrbit.py": data})
+    fmu = rezip(fmu_paths["KeplerOrbit"], tmp_path / "KeplerOrbit.fmu", {"resources/KeplerOrbit.py": data})
     runs = _both_hosts(fmu, tmp_path)
     _assert_one_failure_message(runs, *words, f"from {_record(fmu)['library']} (the Python that built the FMU)",
                                 override=override)
