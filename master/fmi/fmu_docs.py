@@ -18,8 +18,9 @@ REFERENCES = [
 
 
 def host_note(model):
-    need = "which must import numpy" if MODELS[model].needs_numpy else "(standard library only; no numpy needed)"
-    return f"This FMU is a pythonfmu FMU: it runs in the host's Python, {need}."
+    return ("This FMU is a pythonfmu FMU: its model runs in a CPython 3.10 or later (a Python host's "
+            "own, or one the FMU's binary finds, below) and needs nothing but its standard library "
+            "(no numpy, no other package).")
 
 
 #: "Which Python it runs in": the search of the Linux binary (fmu_sources/native/lifecycle.c)
@@ -28,8 +29,8 @@ PYTHON_SEARCH = (
     "Which Python it runs in",
     ["In a Python host (fmpy, ecospy, libcosimpy) the model runs in the host's own interpreter. "
      "Any other host on Linux needs no set-up: the FMU's binary (binaries/linux64/<Model>.so) "
-     "finds a CPython 3.10 or later itself, and needs nothing else of it but what this page's first "
-     "paragraph says. It tries, in this order:"],
+     "finds a CPython 3.10 or later itself, and needs nothing of it but its standard library. It "
+     "tries, in this order:"],
     ["ORBATT_FMU_PYTHON: a python executable or a libpython3.X.so path. When set, it is the only "
      "candidate (a wrong one is reported, never replaced).",
      "the Python that built this FMU, recorded in resources/orbatt-python.txt;",
@@ -45,8 +46,8 @@ PYTHON_SEARCH = (
      "Windows (not tried): binaries/win64 is pythonfmu's own binary. It imports python3.dll (the "
      "stable-ABI forwarder of a 64-bit CPython 3.10 or later) and the Visual C++ 2015-2022 runtime, "
      "so the host needs such a Python's folder in the DLL search path (the host's folder, or PATH: "
-     "the python.org installer's \"Add python.exe to PATH\"), and the packages this page's first "
-     "paragraph names installed in that Python. It does not search as the Linux binary does."],
+     "the python.org installer's \"Add python.exe to PATH\"); no package needs installing in it. "
+     "It does not search as the Linux binary does."],
 )
 
 
@@ -76,14 +77,6 @@ def markdown(model):
              "| vr | name | causality | unit | start | description |", "|---|---|---|---|---|---|"]
     for vr, p in enumerate(PORTS[model]):
         lines.append(f"| {vr} | `{p.name}` | {p.causality} | {p.unit or '-'} | {p.start:.10g} | {p.description} |")
-    if MODELS[model].needs_numpy:
-        lines += ["", "## Under valgrind", "",
-                  "Loading numpy makes valgrind 3.19 (glibc 2.36) report `Invalid read of size 8 at strncmp "
-                  "... by is_dst (dl-load.c:216)`: the dynamic loader reading past a string while it expands "
-                  "`$ORIGIN` in the RPATH of numpy's bundled libraries, a known false positive that a bare "
-                  "`valgrind python -c \"import numpy\"` shows too; no frame of this FMU is in its stack. "
-                  "`documentation/valgrind-ld.supp` in this FMU suppresses exactly that one: "
-                  "`valgrind --suppressions=<unzipped FMU>/documentation/valgrind-ld.supp <host> ...`."]
     lines += python_search_markdown()
     lines += ["", "## Equations", ""] + [f"- {e}" for e in MODELS[model].equations]
     lines += ["", "## References", ""] + [f"- {r}" for r in REFERENCES]

@@ -30,8 +30,6 @@ from interop_cases import CASES
 
 ROOT = Path(__file__).resolve().parents[2]
 TOOLS_ENV = "ORBATT_C_HOSTS"
-#: valgrind suppressions for a known false positive of the dynamic loader (see the file)
-SUPPRESSIONS = Path(__file__).resolve().parents[2] / "fmu_sources" / "native" / "valgrind-ld.supp"   # shipped in the numpy FMUs
 
 
 def tools_dir():
@@ -223,8 +221,9 @@ def assert_matches(got, ref, outputs, who, rtol):
             f"{who}: {name} differs from fmpy by {np.max(np.abs(a - b)):.3g}"
 
 
-def run_valgrind(cmd, xml_file, env, cwd, timeout=600, suppress=True, suppressions=None, wrap=None):
-    """Run ``cmd`` under valgrind memcheck; (completed process, list of error dicts).
+def run_valgrind(cmd, xml_file, env, cwd, timeout=600, wrap=None):
+    """Run ``cmd`` under valgrind memcheck, with no suppression file; (completed process,
+    list of error dicts).
 
     Errors are invalid reads/writes/frees, uses of uninitialised values and the like; leaks
     are not errors here (an embedded interpreter is never fully freed; valgrind 3.19 lists
@@ -232,13 +231,14 @@ def run_valgrind(cmd, xml_file, env, cwd, timeout=600, suppress=True, suppressio
 
     Each error is ``{"kind", "what", "objs"}``: ``objs`` the objects of every frame of
     every stack of the error (where it happened, where the block was freed/allocated).
-    ``suppress`` False: without ``valgrind-ld.supp`` (to show what it hides); ``suppressions``:
-    another copy of it (the one an FMU ships in ``documentation/``); ``wrap``: a function of the
-    whole valgrind command line that returns the one to run (:func:`hidden_python`).
+    No suppression: since the FMUs need no numpy (whose bundled libraries' $ORIGIN RPATH made
+    the dynamic loader's strncmp read past a string, a false positive the FMUs once shipped a
+    suppression for), every error valgrind reports counts.
+    ``wrap``: a function of the whole valgrind command line that returns the one to run
+    (:func:`hidden_python`).
     """
     vg = require_valgrind()
-    supp = [f"--suppressions={suppressions or SUPPRESSIONS}"] if suppress else []
-    full = [vg, "--tool=memcheck", "--leak-check=no", *supp, "--xml=yes",
+    full = [vg, "--tool=memcheck", "--leak-check=no", "--xml=yes",
             f"--xml-file={xml_file}", *map(str, cmd)]
     if wrap:
         full = wrap(full)

@@ -6,9 +6,8 @@
 * ``hidden``: the same in a mount namespace where the build Python (the whole pyenv), every
   virtual environment and the folders the FMUs' records name are covered by a tmpfs, so
   that only Debian's ``python3`` without numpy is left (``apt-get install libpython3.11``).
-  Needs root and ``unshare``; skipped otherwise, failed under CI. A model whose
-  ``needs_numpy`` (orbatt_core/interfaces.py MODELS) is True is skipped there with that
-  reason: Debian's Python has no numpy.
+  Needs root and ``unshare``; skipped otherwise, failed under CI. Every FMU runs there: they
+  need nothing but the standard library.
 
 Both must exit 0 without a warning or error and reproduce fmpy's outputs (fmusim to its 16
 digits, the checker bit for bit), and valgrind must report no error. The failure modes
@@ -32,7 +31,6 @@ from native_hosts import (PYTHON_RECORD, assert_matches, case_of, checker_case_i
                           checker_counts, describe, fmusim_cmd, hidden_python, plain_env,
                           python_folders_to_hide, read_csv, require_namespaces, require_tool,
                           run_valgrind, system_libpythons)
-from orbatt_core.interfaces import MODELS as REGISTRY
 
 pytestmark = [pytest.mark.interop,
               pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the C hosts here are Linux's")]
@@ -73,16 +71,11 @@ def _record(fmu):
 
 
 def _command(setting, cmd, request):
-    """``cmd`` as the setting runs it (``hidden``: in the namespace; the model must not need numpy)."""
+    """``cmd`` as the setting runs it (``hidden``: in the namespace)."""
     if setting == "plain":
         return cmd
     return hidden_python(cmd, request.getfixturevalue("hidden"))
 
-
-def _skip_numpy_model(model, setting):
-    if setting == "hidden" and REGISTRY[model].needs_numpy:
-        pytest.skip(f"{model}: needs_numpy=True in orbatt_core/interfaces.py MODELS, and the only "
-                    "Python left with the build Python hidden (Debian's) has no numpy")
 
 
 def _run(cmd, cwd, timeout=300, env=None):
@@ -90,8 +83,7 @@ def _run(cmd, cwd, timeout=300, env=None):
 
 
 def _host_and_case(host, model, setting, fmu_paths):
-    """(host executable, FMU, case) of a run; skips a numpy model with the build Python hidden."""
-    _skip_numpy_model(model, setting)
+    """(host executable, FMU, case) of a run."""
     return require_tool(host), *case_of(model, fmu_paths)
 
 
@@ -132,29 +124,24 @@ def test_compliance_checker_with_no_setup_matches_fmpy(model, setting, fmu_paths
 #: valgrind runs: (host, model, setting); two steps each (valgrind slows Python ~30x)
 VALGRIND_RUNS = [(CHECKER, "KeplerOrbit", "plain"), (CHECKER, "WheelRigidBody", "plain"),
                  (FMUSIM, "ThrustGate", "plain"), (CHECKER, "KeplerOrbit", "hidden"),
-                 (FMUSIM, "CowellJ2Orbit", "hidden")]
+                 (FMUSIM, "CowellJ2Orbit", "hidden"), (CHECKER, "NaaszHallGuidance", "hidden")]
 
 
 @pytest.mark.parametrize("host, model, setting", VALGRIND_RUNS)
 def test_no_setup_run_under_valgrind_reports_no_error(host, model, setting, fmu_paths, tmp_path, request):
     """The search for a Python, its dlopen and initialisation, and the exit: no memcheck error
-    at all (leaks aside), the numpy FMU with the suppression file it ships."""
+    at all (leaks aside), with no suppression file."""
     exe, fmu, (start, outputs, h, n) = _host_and_case(host, model, setting, fmu_paths)
     if host == CHECKER:
         cmd = checker_cmd(exe, fmu, tmp_path, h, 2)
     else:
         cmd = [str(exe), "--interface-type", "cs", "--stop-time", repr(2 * h), "--output-interval", repr(h),
                "--output-file", str(tmp_path / "fmusim.csv"), str(fmu)]
-    supp = None
-    with zipfile.ZipFile(fmu) as z:
-        if "documentation/valgrind-ld.supp" in z.namelist():
-            supp = tmp_path / "valgrind-ld.supp"
-            supp.write_bytes(z.read("documentation/valgrind-ld.supp"))
     wrap = None
     if setting == "hidden":     # the namespace wraps valgrind and the host together
         folders = request.getfixturevalue("hidden")
         wrap = lambda full: hidden_python(full, folders)      # noqa: E731
-    r, errors = run_valgrind(cmd, tmp_path / "vg.xml", plain_env(), tmp_path, suppressions=supp, wrap=wrap)
+    r, errors = run_valgrind(cmd, tmp_path / "vg.xml", plain_env(), tmp_path, wrap=wrap)
     assert r.returncode == 0, (r.returncode, r.stdout[-1000:], r.stderr[-2000:])
     assert not errors, f"{len(errors)} memcheck error(s) ({host}, {model}, {setting}):\n{describe(errors)}"
 
