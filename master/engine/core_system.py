@@ -1,82 +1,320 @@
-"""The direct-core back end: the same physics and coupling called from orbatt_core (no FMI).
+"""The direct-core back end: the scenario's models called from orbatt_core (no FMI).
 
-The speed and correctness reference of the FMI back end: with the same step
-sizes and the same algorithm it gives the same numbers (tests/system checks
-that). Each subsystem implements :mod:`master.engine.protocol`.
+The speed and correctness reference of the FMI back end: for every instance it
+runs the core model of the project model the scenario names (``[fmus]``, or
+``--fmu INSTANCE=Model``; the paper's model by default), with exactly the
+parameter values that FMU would get: the start values of the model's port
+table (:data:`orbatt_core.interfaces.PORTS`), then the scenario's values
+(:func:`master.config.parameters.role_parameters`), then
+``[parameters.<instance>]``, each converted as ``fmi2SetReal`` /
+``fmi2SetBoolean`` would (a float, a bool). Each core model below reads them
+as that model's slave in ``fmu_sources/<Model>.py`` does and makes the same
+core calls in the same order, so with the same algorithm a run gives the same
+numbers, byte for byte, as through the FMUs (tests/system checks every shipped
+scenario). The inputs the master never connects (the attitude's and the
+controllers' ``ext_torque``, the controllers' ``omega_ref``) keep their start
+values, or the value ``[parameters.<instance>]`` gives them, as in the FMU.
+
+An instance whose FMU is a file (``path.fmu``, a user's FMU) has no core model:
+opening the system refuses it in one line naming the instance and the file.
+Each subsystem implements :mod:`master.engine.protocol`.
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Callable, Optional
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Optional, Union
 
 from orbatt_core import attitude as att_core
 from orbatt_core.controller import ControlOutput, lyapunov_control
+from orbatt_core.cowell import check_settings, propagate
+from orbatt_core.errors import CoreError
+from orbatt_core.formation import OFFSET_NAMES
 from orbatt_core.gate import ThrustGateLogic
 from orbatt_core.guidance import Gains, naasz_hall
+from orbatt_core.interfaces import MODELS, PORTS
 from orbatt_core.kepler import propagate_with_accel, semi_major_axis
 from orbatt_core.mrp import to_short
-from orbatt_core.vec import Vec3, VecLike
+from orbatt_core.pd_controller import mrp_feedback_control
+from orbatt_core.ranges import check_parameters
+from orbatt_core.vec import Mat3, Vec3, VecLike
 
-from ..config.parameters import initial_orbits, role_parameters
-from .protocol import RV, AttitudeLoop, Gate, GateOutput, Orbits
+from ..config.parameters import role_parameters
+from ..config.pinning import split_pin
+from ..config.scenario import DEFAULT_FMUS, INSTANCE_ROLES
+from ..errors import FMUError
+from .protocol import RV, GateOutput
 
 if TYPE_CHECKING:
     from ..config.scenario import Scenario
 
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
-OFFSET_KEYS = ("offset_a", "offset_e", "offset_i", "offset_raan", "offset_argp", "offset_theta")
+#: Parameter and input values of one instance by FMU variable name (float, or bool for Booleans).
+Values = Mapping[str, Union[float, bool]]
 
 
-class CoreOrbits:
-    """Two Kepler orbits and the Naasz–Hall guidance (implements ``Orbits``)."""
+def _vec(v: Values, name: str) -> Vec3:
+    """``name[1..3]`` of ``v`` as a tuple (the slaves' ``vec``)."""
+    return (float(v[f"{name}[1]"]), float(v[f"{name}[2]"]), float(v[f"{name}[3]"]))
 
-    def __init__(self, sc: Scenario) -> None:
-        self.mu = sc.target.mu_m3_s2
-        self.target_rv: RV
-        self.chaser_rv: RV
-        self.target_rv, self.chaser_rv = initial_orbits(sc)
-        for rv in (self.target_rv, self.chaser_rv):
-            semi_major_axis(rv[0], rv[1], self.mu)   # refuses a non-elliptic start
-        g = sc.guidance
-        p = role_parameters(sc, "guidance")
-        self.gains = None if g.auto_gains else Gains(g.k_a, g.k_e, g.k_i, g.k_raan, g.k_argp, g.k_n)
-        self.offsets = tuple(p[k] for k in OFFSET_KEYS)
-        self.t_thrust, self.k_n, self.accel_max = g.t_thrust_s, g.k_n, g.accel_max_m_s2
 
-    def step(self, t: float, h: float, accel: VecLike) -> None:
-        (rc, vc), (rt, vt) = self.chaser_rv, self.target_rv
-        self.chaser_rv = propagate_with_accel(rc, vc, accel, h, self.mu)
-        self.target_rv = propagate_with_accel(rt, vt, ZERO3, h, self.mu)
+def _mat(v: Values, name: str) -> Mat3:
+    """``name[i,j]`` of ``v`` as a 3×3 tuple of rows (the slaves' ``mat``)."""
+    def row(i: int) -> Vec3:
+        return (float(v[f"{name}[{i},1]"]), float(v[f"{name}[{i},2]"]), float(v[f"{name}[{i},3]"]))
+    return (row(1), row(2), row(3))
 
-    def guidance(self) -> Vec3:
-        out = naasz_hall(*self.chaser_rv, *self.target_rv, self.mu, self.gains, t_thrust=self.t_thrust,
+
+def model_values(model: str, given: Mapping[str, Any]) -> tuple[dict[str, Union[float, bool]], list[str]]:
+    """The values an FMU of ``model`` holds after the master set ``given`` on it, and the names it skipped.
+
+    Parameters
+    ----------
+    model : str
+        A project model (a key of :data:`orbatt_core.interfaces.MODELS`).
+    given : mapping
+        FMU variable name → value (the scenario's values, then ``[parameters.<instance>]``).
+
+    Returns
+    -------
+    values : dict
+        Every variable of the model's port table: its start value, or the given one
+        converted as ``fmi2SetReal`` (float) or ``fmi2SetBoolean`` (bool) converts it.
+    skipped : list of str
+        Given names the model does not have (the FMI back end skips them too and the
+        manifest lists them in ``parameters_not_in_fmu``).
+    """
+    ports = {p.name: p for p in PORTS[model]}
+    values: dict[str, Union[float, bool]] = {n: p.start for n, p in ports.items()}
+    skipped = []
+    for name, value in given.items():
+        port = ports.get(name)
+        if port is None:
+            skipped.append(name)
+        else:
+            values[name] = bool(value) if port.type == "Boolean" else float(value)
+    return values, skipped
+
+
+def _checked(model: str, v: Values) -> None:
+    """The slave's own parameter check (``check_parameters`` in its ``setup``)."""
+    check_parameters(model, PORTS[model], [v[p.name] for p in PORTS[model]])
+
+
+# ------------------------------------------------------------------ the core models, one per FMU
+class KeplerCore:
+    """The core of ``KeplerOrbit`` (fmu_sources/KeplerOrbit.py): exact Kepler arcs, thrust as two half impulses."""
+
+    def __init__(self, v: Values) -> None:
+        _checked("KeplerOrbit", v)
+        self.mu = float(v["mu"])
+        self.r, self.v = _vec(v, "r0"), _vec(v, "v0")
+        semi_major_axis(self.r, self.v, self.mu)   # refuses a non-elliptic start
+
+    def step(self, h: float, accel: VecLike) -> None:
+        """Advance by h [s] with the held thrust acceleration ``accel`` [m/s², N]."""
+        self.r, self.v = propagate_with_accel(self.r, self.v, accel, h, self.mu)
+
+
+class CowellJ2Core:
+    """The core of ``CowellJ2Orbit`` (fmu_sources/CowellJ2Orbit.py): two-body + J2, RKF7(8)."""
+
+    def __init__(self, v: Values) -> None:
+        _checked("CowellJ2Orbit", v)
+        self.mu, self.j2, self.r_eq = float(v["mu"]), float(v["j2"]), float(v["r_eq"])
+        self.rtol, self.atol = float(v["rtol"]), float(v["atol_m"])
+        check_settings(self.mu, self.j2, self.r_eq, self.rtol, self.atol)
+        self.r, self.v = _vec(v, "r0"), _vec(v, "v0")
+        semi_major_axis(self.r, self.v, self.mu)   # refuses a non-elliptic start
+
+    def step(self, h: float, accel: VecLike) -> None:
+        """Advance by h [s] with the held thrust acceleration ``accel`` [m/s², N]."""
+        self.r, self.v = propagate(self.r, self.v, accel, h, self.mu, self.j2, self.r_eq, self.rtol, self.atol)
+
+
+class NaaszHallCore:
+    """The core of ``NaaszHallGuidance`` (fmu_sources/NaaszHallGuidance.py)."""
+
+    def __init__(self, v: Values) -> None:
+        _checked("NaaszHallGuidance", v)
+        self.mu, self.t_thrust = float(v["mu"]), float(v["t_thrust"])
+        self.k_n, self.accel_max = float(v["k_n"]), float(v["accel_max"])
+        self.offsets = tuple(float(v[n]) for n in OFFSET_NAMES)
+        self.gains = None if v["auto_gains"] else Gains(
+            float(v["k_a"]), float(v["k_e"]), float(v["k_i"]), float(v["k_raan"]), float(v["k_argp"]), self.k_n)
+
+    def command(self, chaser: RV, target: RV) -> Vec3:
+        """[m/s², N] the commanded thrust acceleration for the chaser and target (r [m], v [m/s])."""
+        out = naasz_hall(chaser[0], chaser[1], target[0], target[1], self.mu, self.gains, t_thrust=self.t_thrust,
                          k_n=self.k_n, offsets=self.offsets, accel_max=self.accel_max)
         a = out.accel_n
         return (float(a[0]), float(a[1]), float(a[2]))
 
 
-class CoreAttitudeLoop:
-    """Wheel rigid body and Lyapunov MRP controller (implements ``AttitudeLoop``)."""
+class WheelRigidBodyCore:
+    """The core of ``WheelRigidBody`` (fmu_sources/WheelRigidBody.py): rigid body with three wheels, RK4."""
 
-    def __init__(self, sc: Scenario) -> None:
-        a, c = sc.attitude, sc.controller
-        self.body = att_core.make_wheel_body(a.inertia_kg_m2, a.wheel_inertia_kg_m2, a.wheel_axis)
-        self.cbody = att_core.make_wheel_body(a.inertia_kg_m2, a.wheel_inertia_kg_m2, a.wheel_axis,
-                                              need_axis_inverse=True)
-        self.sigma = to_short(a.sigma0)
-        self.h_b, self.h_a = att_core.initial_momenta(self.body, a.omega0_rad_s, a.wheel_speed0_rad_s)
+    def __init__(self, v: Values) -> None:
+        _checked("WheelRigidBody", v)
+        self.body = att_core.make_wheel_body(_mat(v, "inertia"), _vec(v, "wheel_inertia"), _mat(v, "wheel_axis"))
+        self.max_substep = float(v["max_substep"])
+        self.ext_torque = _vec(v, "ext_torque")        # an input the master never sets
+        self.sigma = to_short(_vec(v, "sigma0"))
+        self.h_b, self.h_a = att_core.initial_momenta(self.body, _vec(v, "omega0"), _vec(v, "wheel_speed0"))
         self.omega = att_core.body_rate(self.body, self.h_b, self.h_a)
-        self.sigma_ref = ZERO3
+
+    def step(self, h: float, wheel_torque: VecLike) -> None:
+        """Advance by h [s] with the motor torques ``wheel_torque`` [N·m] held."""
+        self.sigma, self.h_b, self.h_a = att_core.integrate(self.body, self.sigma, self.h_b, self.h_a, wheel_torque,
+                                                            self.ext_torque, h, self.max_substep)
+        self.omega = att_core.body_rate(self.body, self.h_b, self.h_a)
+
+
+class _ControllerCore:
+    """What both controllers read alike: their model of the body, torque limit, unconnected inputs."""
+    model = ""
+
+    def __init__(self, v: Values) -> None:
+        _checked(self.model, v)
+        self.body = att_core.make_wheel_body(_mat(v, "inertia"), _vec(v, "wheel_inertia"), _mat(v, "wheel_axis"),
+                                             need_axis_inverse=True)
+        self.torque_max, self.saturate = float(v["torque_max"]), bool(v["saturate"])
+        self.sigma_ref = _vec(v, "sigma_ref")          # until the master sets it
+        self.omega_ref, self.ext_torque = _vec(v, "omega_ref"), _vec(v, "ext_torque")   # never set by the master
+
+    def control(self, sigma: Vec3, omega: Vec3, h_body: Vec3, h_wheel: Vec3, sigma_ref: Vec3) -> ControlOutput:
+        """The controller's outputs for the measured state (σ, ω [rad/s], h_B, h_a [N·m·s]) and σ_ref."""
+        raise NotImplementedError
+
+
+class LyapunovMRPCore(_ControllerCore):
+    """The core of ``LyapunovMRPController`` (fmu_sources/LyapunovMRPController.py)."""
+    model = "LyapunovMRPController"
+
+    def __init__(self, v: Values) -> None:
+        super().__init__(v)
+        self.k1, self.k2 = float(v["k1"]), float(v["k2"])
+
+    def control(self, sigma: Vec3, omega: Vec3, h_body: Vec3, h_wheel: Vec3, sigma_ref: Vec3) -> ControlOutput:
+        return lyapunov_control(self.body, self.k1, self.k2, sigma, omega, h_body, sigma_ref, self.omega_ref,
+                                self.ext_torque, self.torque_max, self.saturate)
+
+
+class MRPFeedbackCore(_ControllerCore):
+    """The core of ``MRPFeedbackController`` (fmu_sources/MRPFeedbackController.py); uses h_a, not h_B."""
+    model = "MRPFeedbackController"
+
+    def __init__(self, v: Values) -> None:
+        super().__init__(v)
+        self.K, self.P = float(v["K"]), float(v["P"])
+
+    def control(self, sigma: Vec3, omega: Vec3, h_body: Vec3, h_wheel: Vec3, sigma_ref: Vec3) -> ControlOutput:
+        return mrp_feedback_control(self.body, self.K, self.P, sigma, omega, h_wheel, sigma_ref, self.omega_ref,
+                                    self.ext_torque, self.torque_max, self.saturate)
+
+
+class ThrustGateCore:
+    """The core of ``ThrustGate`` (fmu_sources/ThrustGate.py), with the FMU's own clock.
+
+    Like the FMU it knows its time: 0 from the start, then t + h after each step(t, h); and,
+    like the FMU at the end of its initialisation, it evaluates its outputs once from its start
+    inputs (a provisional sample at t = 0 that the first real evaluation replaces).
+    """
+
+    def __init__(self, v: Values) -> None:
+        _checked("ThrustGate", v)
+        self.logic = ThrustGateLogic(_vec(v, "thruster_axis"), float(v["pointing_limit"]),
+                                     float(v["sample_period"]), float(v["deadband"]))
+        self.t = 0.0
+        self.accel_cmd, self.sigma = _vec(v, "accel_cmd"), _vec(v, "sigma")
+        self.logic.outputs(self.t, self.accel_cmd, self.sigma)
+
+
+#: Project model → its core model class (every model of :data:`orbatt_core.interfaces.MODELS`).
+CORE_MODELS: dict[str, type] = {
+    "KeplerOrbit": KeplerCore, "CowellJ2Orbit": CowellJ2Core, "NaaszHallGuidance": NaaszHallCore,
+    "WheelRigidBody": WheelRigidBodyCore, "LyapunovMRPController": LyapunovMRPCore,
+    "MRPFeedbackController": MRPFeedbackCore, "ThrustGate": ThrustGateCore,
+}
+
+
+def core_models(sc: Scenario, names: tuple[str, ...],
+                fmu_overrides: Optional[Mapping[str, str]] = None) -> dict[str, tuple[str, Optional[str]]]:
+    """{instance: (project model, pinned SHA-256 or None)} for the instances ``names``.
+
+    The same choice as the FMI back end (:func:`master.fmi.resolve.resolve_instance_fmus`):
+    ``--fmu`` wins over ``[fmus]``, which wins over the role's paper model. Raises
+    :class:`FMUError` in one line naming the instance and the file when an instance's FMU is
+    a file (it has no core model), and for a name that is no project model.
+    """
+    overrides = dict(fmu_overrides or {})
+    for k in overrides:
+        if k not in names:
+            raise FMUError(f"--fmu {k}=...: the scenario's mode '{sc.run.mode}' has no instance '{k}' "
+                           f"(instances: {', '.join(names)})")
+    out: dict[str, tuple[str, Optional[str]]] = {}
+    for inst in names:
+        if inst in overrides:
+            spec, where = overrides[inst], f"--fmu {inst}"
+        else:
+            spec, where = sc.fmus.get(inst) or DEFAULT_FMUS[inst], f"{sc.source}: fmus.{inst}"
+        model, pin = split_pin(spec, where)
+        if model.endswith(".fmu"):
+            raise FMUError(f"{where} = {spec!r}: instance '{inst}' would run the FMU file {model}, which has "
+                           f"no core model (--backend core runs the project's models, by name); use --backend fmi")
+        if model not in CORE_MODELS:
+            raise FMUError(f"{where} = {spec!r}: instance '{inst}' names '{model}', not a project model "
+                           f"({', '.join(CORE_MODELS)}); --backend core runs the project's models only")
+        role = MODELS[model].role
+        if role != INSTANCE_ROLES[inst]:
+            raise FMUError(f"{where} = {spec!r}: {model} fills role '{role}', instance '{inst}' needs "
+                           f"role '{INSTANCE_ROLES[inst]}'")
+        out[inst] = (model, pin)
+    return out
+
+
+# ------------------------------------------------------------------ the subsystems (protocol.py)
+class CoreOrbits:
+    """Target and chaser orbit models and the guidance model (implements ``Orbits``)."""
+
+    def __init__(self, target: Any, chaser: Any, guidance: NaaszHallCore, mu: float) -> None:
+        self.target, self.chaser, self.guid = target, chaser, guidance
+        self.mu = mu
+        self.target_rv: RV = (target.r, target.v)
+        self.chaser_rv: RV = (chaser.r, chaser.v)
+
+    def step(self, t: float, h: float, accel: VecLike) -> None:
+        self.chaser.step(h, accel)
+        self.target.step(h, ZERO3)
+        self.chaser_rv = (self.chaser.r, self.chaser.v)
+        self.target_rv = (self.target.r, self.target.v)
+
+    def guidance(self) -> Vec3:
+        return self.guid.command(self.chaser_rv, self.target_rv)
+
+
+class CoreAttitudeLoop:
+    """Attitude model and controller model, Gauss–Seidel per step (implements ``AttitudeLoop``)."""
+
+    def __init__(self, attitude: WheelRigidBodyCore, controller: _ControllerCore) -> None:
+        self.att, self.ctrl = attitude, controller
+        self._law = controller.control
+        self.sigma_ref = controller.sigma_ref
         self.wheel_torque = ZERO3
-        self.k1, self.k2, self.torque_max, self.saturate = c.k1_N_m, c.k2_N_m_s, c.torque_max_N_m, c.saturate
-        self.max_substep = a.max_substep_s
+
+    @property
+    def sigma(self) -> Vec3:
+        return self.att.sigma
+
+    @property
+    def omega(self) -> Vec3:
+        return self.att.omega
 
     @property
     def h_wheel(self) -> Vec3:
-        return self.h_a
+        return self.att.h_a
 
     def _control(self) -> ControlOutput:
-        return lyapunov_control(self.cbody, self.k1, self.k2, self.sigma, self.omega, self.h_b,
-                                self.sigma_ref, ZERO3, ZERO3, self.torque_max, self.saturate)
+        a = self.att
+        return self._law(a.sigma, a.omega, a.h_b, a.h_a, self.sigma_ref)
 
     def set_reference(self, sigma_ref: VecLike) -> None:
         self.sigma_ref = (sigma_ref[0], sigma_ref[1], sigma_ref[2])
@@ -89,45 +327,73 @@ class CoreAttitudeLoop:
 
     def step(self, t: float, h: float) -> None:
         g = self._control().wheel_torque
-        self.sigma, self.h_b, self.h_a = att_core.integrate(self.body, self.sigma, self.h_b, self.h_a, g,
-                                                            ZERO3, h, self.max_substep)
-        self.omega = att_core.body_rate(self.body, self.h_b, self.h_a)
+        self.att.step(h, g)
         self.wheel_torque = g
 
 
 class CoreGate:
-    """The thrust gate logic (implements ``Gate``)."""
+    """The thrust gate model (implements ``Gate``)."""
 
-    def __init__(self, sc: Scenario) -> None:
-        p = role_parameters(sc, "gate")
-        self.logic = ThrustGateLogic((p["thruster_axis[1]"], p["thruster_axis[2]"], p["thruster_axis[3]"]),
-                                     p["pointing_limit"], p["sample_period"], p["deadband"])
-        self._u_cmd = ZERO3
+    def __init__(self, gate: ThrustGateCore) -> None:
+        self.core = gate
 
     def command(self, accel_cmd: VecLike) -> None:
-        self._u_cmd = (accel_cmd[0], accel_cmd[1], accel_cmd[2])
+        self.core.accel_cmd = (accel_cmd[0], accel_cmd[1], accel_cmd[2])
 
     def evaluate(self, t: float, sigma: VecLike) -> GateOutput:
-        return GateOutput(*self.logic.outputs(t, self._u_cmd, sigma))
+        g = self.core
+        g.sigma = (sigma[0], sigma[1], sigma[2])
+        return GateOutput(*g.logic.outputs(g.t, g.accel_cmd, g.sigma))   # at the gate's own time, as the FMU
 
     def step(self, t: float, h: float) -> None:
-        pass
+        self.core.t = t + h
 
 
 class CoreSystem:
-    """The scenario's subsystems on the physics core (implements ``System``)."""
+    """The scenario's models on the physics core (implements ``System``).
+
+    Parameters
+    ----------
+    sc : Scenario
+    fmu_overrides : dict, optional
+        ``{instance: model}`` from ``--fmu`` (a model name; a file is refused).
+    report : callable, optional
+        Unused (nothing is built).
+    """
     backend: str = "core"
 
     def __init__(self, sc: Scenario, fmu_overrides: Optional[dict[str, str]] = None,
                  report: Optional[Callable[[str], None]] = None) -> None:
-        """``fmu_overrides`` and ``report`` are those of the FMI back end, unused here (no FMUs)."""
         self.sc = sc
+        names = sc.instances
+        chosen = core_models(sc, names, fmu_overrides)
+        problems = [f"parameters.{inst}.{var}: model {chosen[inst][0]} of instance '{inst}' has no variable {var}"
+                    for inst in names for var in sc.parameters.get(inst, {})
+                    if var not in {p.name for p in PORTS[chosen[inst][0]]}]
+        if problems:
+            raise FMUError(" | ".join(problems))
+        #: instance → {backend, model} (and the pin a model name carried: no FMU file ran to check it)
         self.fmu_info: dict[str, dict[str, Any]] = {}
         self.skipped_parameters: dict[str, list[str]] = {}
-        names = sc.instances
-        self.orbits: Optional[Orbits] = CoreOrbits(sc) if "chaser" in names else None
-        self.attitude: Optional[AttitudeLoop] = CoreAttitudeLoop(sc) if "attitude" in names else None
-        self.gate: Optional[Gate] = CoreGate(sc) if "gate" in names else None
+        self.models: dict[str, Any] = {}
+        for inst in names:
+            model, pin = chosen[inst]
+            values, skipped = model_values(model, {**role_parameters(sc, inst), **sc.parameters.get(inst, {})})
+            try:
+                self.models[inst] = CORE_MODELS[model](values)
+            except CoreError as exc:
+                raise FMUError(f"instance '{inst}' ({model}, core back end): {exc}") from None
+            self.fmu_info[inst] = {"backend": "core", "model": model}
+            if pin is not None:
+                self.fmu_info[inst]["pinned_sha256_not_checked"] = pin
+            if skipped:
+                self.skipped_parameters[inst] = skipped
+        m = self.models
+        self.orbits: Optional[CoreOrbits] = (CoreOrbits(m["target"], m["chaser"], m["guidance"], sc.target.mu_m3_s2)
+                                             if "chaser" in m else None)
+        self.attitude: Optional[CoreAttitudeLoop] = (CoreAttitudeLoop(m["attitude"], m["controller"])
+                                                     if "attitude" in m else None)
+        self.gate: Optional[CoreGate] = CoreGate(m["gate"]) if "gate" in m else None
 
     def close(self) -> None:
         pass
