@@ -663,8 +663,9 @@ def _run_sweep(camp: Campaign, folder: OutputFolder, t_start: float, workers: Op
     all_samples = camp.generate()
     resolved = {s.index: camp.resolve(s) for s in all_samples}
     hashes = {i: h for i, (_, h, _) in resolved.items()}
-    runs = RunsFile(out / "runs.csv", list(BASE_COLUMNS) + list(camp.parameters) + list(camp.columns)).open()
-    _write_campaign_json(folder, camp, all_samples, hashes)
+    runs = RunsFile(out / "runs.csv", list(BASE_COLUMNS) + list(camp.parameters) + list(camp.columns))
+    _write_campaign_json(folder, camp, all_samples, hashes)     # lists runs.csv before it is created
+    runs.open()
     have, todo = _samples_to_run(all_samples, runs, hashes, retry_failed)
     result = {"total": len(all_samples), "skipped": len(all_samples) - len(todo), "ran": 0, "failed": 0,
               "interrupted": False, "out": str(out)}

@@ -9,6 +9,14 @@ Guarantees (docs/output_folder.md):
   manifest (``files``); only those are removed or replaced. A file the new
   run would have to overwrite that is not in that list is refused with one
   line (:meth:`OutputFolder.claim`); every other file is left alone;
+* **its own files even after a crash**: before orbatt creates a file that the
+  folder's manifest does not list yet, it adds the name to the folder's
+  ownership record ``.orbatt.files`` (renamed into place, so it is whole or
+  absent); a manifest that lists the name takes over and the record is
+  removed. After a ``kill -9`` (the OOM killer, a lost SSH session) the record
+  still names every file the dead run created, so the next run into the
+  folder counts them as orbatt's and replaces them, as it would after a
+  clean end;
 * **nothing outside**: every file is opened relative to the folder's
   descriptor with ``O_NOFOLLOW`` (a planted symlink is never followed), new
   files are created with ``O_EXCL``, and files written in one go go to a
@@ -32,6 +40,8 @@ from typing import IO, Any, Callable, Iterable, Iterator, Literal, Optional, Uni
 from ..errors import OutputFolderError
 
 LOCK = ".orbatt.lock"
+#: the folder's ownership record: files orbatt created (or is about to create) that no manifest lists yet
+RECORD = ".orbatt.files"
 _OPEN_NEW = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
 _DIR = os.O_RDONLY | getattr(os, "O_DIRECTORY", 0) | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
 #: the files orbatt wrote next to a manifest of a release before the ``files`` list
@@ -42,14 +52,23 @@ LEGACY_KEYS = {"manifest.json": ("scenario", "start", "finished"), "campaign.jso
 
 
 def _pid_alive(pid: int) -> bool:
-    """True when a process ``pid`` exists on this host (also when it belongs to another user)."""
+    """True when a process ``pid`` runs on this host (also when it belongs to another user).
+
+    A zombie (it has ended; its parent has not collected its exit status) is not alive: in a
+    container whose first process does not reap orphans, a killed run stays a zombie for good.
+    """
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
         return True
-    return True
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            state = f.read().rsplit(b")", 1)[1].split()[0]      # after "pid (comm)"
+    except (OSError, IndexError):
+        return True                                           # no /proc: os.kill's answer
+    return state != b"Z"
 
 
 def _check_name(name: str) -> tuple[str, ...]:
@@ -58,6 +77,20 @@ def _check_name(name: str) -> tuple[str, ...]:
     if p.is_absolute() or not p.parts or any(x in ("", ".", "..") for x in p.parts):
         raise ValueError(f"not a file name inside the output folder: {name!r}")
     return p.parts
+
+
+def _output_names(names: Any) -> set[str]:
+    """The names of a ``files`` list (of a manifest or the record) that can be orbatt's output files:
+    inside the folder, and not the lock, the record or a staging folder."""
+    out: set[str] = set()
+    for name in names if isinstance(names, list) else ():
+        try:
+            parts = _check_name(str(name))
+        except ValueError:
+            continue
+        if parts[0] not in (LOCK, RECORD) and not parts[0].startswith(".orbatt-stage-"):
+            out.add(str(name))
+    return out
 
 
 class OutputFolder:
@@ -93,8 +126,10 @@ class OutputFolder:
         self._made: list[Path] = []
         self._dfd: Optional[int] = None
         self._temps: set[str] = set()
-        self.owned: set[str] = set()       # files the previous manifest lists (orbatt's)
+        self.owned: set[str] = set()       # files the previous manifest (or the record) lists (orbatt's)
         self.files: set[str] = set()       # files orbatt's manifest will list now
+        self._listed: set[str] = set()     # files the manifest in the folder lists (as far as this object knows)
+        self._recorded: set[str] = set()   # files this object put in the ownership record (RECORD)
         self.manifest_problem: Optional[str] = None
 
     # ------------------------------------------------------------ open / close
@@ -123,6 +158,8 @@ class OutputFolder:
             if self._want_lock:
                 self._lock()
             self.owned = self._previous_files()
+            self._listed = set(self.owned)
+            self.owned |= self._record_names()      # a run that died before its manifest listed them
             self.files = set(self.owned)
         except BaseException:
             self.close()
@@ -146,6 +183,8 @@ class OutputFolder:
         for tmp in list(self._temps):
             self._unlink(tmp)
         self._temps.clear()
+        with contextlib.suppress(OSError, OutputFolderError):
+            self._prune_record()
         if self._locked:
             self._unlink(LOCK)
             self._locked = False
@@ -237,16 +276,47 @@ class OutputFolder:
         if files is None and self.manifest in LEGACY_FILES:
             # written before the files list: the fixed files and the figures the manifest lists
             files = list(LEGACY_FILES[self.manifest]) + [Path(p).name for p in data.get("figures") or ()]
-        out: set[str] = set()
-        for name in files if isinstance(files, list) else ():
-            try:
-                parts = _check_name(str(name))
-            except ValueError:
-                continue
-            if parts[0] == LOCK or parts[0].startswith(".orbatt-stage-"):   # never orbatt's output files
-                continue
-            out.add(str(name))
-        return out
+        return _output_names(files)
+
+    def _record_names(self) -> set[str]:
+        """Names the folder's ownership record lists (empty when there is none or it is not one)."""
+        try:
+            data = json.loads(self.read_bytes(RECORD).decode("utf-8"))
+        except (OSError, ValueError, RecursionError, OutputFolderError):
+            return set()
+        return _output_names(data.get("files") if isinstance(data, dict) else None)
+
+    def _save_record(self, names: set[str]) -> None:
+        """Write the ownership record listing ``names`` (renamed into place), or remove it when empty."""
+        if not names:
+            self._unlink(RECORD)
+            return
+        tmp = f"{RECORD}.{secrets.token_hex(6)}.tmp"
+        fd = os.open(tmp, _OPEN_NEW, 0o644, dir_fd=self._dfd)
+        self._temps.add(tmp)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                json.dump({"files": sorted(names), "pid": os.getpid()}, f)
+            os.replace(tmp, RECORD, src_dir_fd=self._dfd, dst_dir_fd=self._dfd)
+        finally:
+            self._unlink(tmp)
+            self._temps.discard(tmp)
+
+    def _record(self, name: str) -> None:
+        """Put ``name`` in the ownership record before a file of that name appears (unless the folder's
+        manifest lists it already): a run killed before its next manifest leaves it recognisable."""
+        if name == self.manifest or name in self._listed or name in self._recorded:
+            return
+        self._recorded.add(name)
+        self._save_record(self._record_names() | self._recorded)
+
+    def _prune_record(self) -> None:
+        """Keep in the ownership record only the files that exist and that the manifest does not list."""
+        if not self._recorded and not self.exists(RECORD):
+            return
+        keep = {n for n in self._record_names() | self._recorded if n not in self._listed and self.exists(n)}
+        self._recorded &= keep
+        self._save_record(keep)
 
     def exists(self, name: str) -> bool:
         """True when ``name`` exists in the folder (a dangling symlink counts)."""
@@ -278,6 +348,8 @@ class OutputFolder:
         for name in sorted(self.owned if names is None else set(names) & self.owned):
             self._unlink(name)
             self.files.discard(name)
+            if name == self.manifest:
+                self._listed = set()        # no manifest lists anything now: new files go to the record
         if names is None:
             self.owned = set()
 
@@ -288,6 +360,7 @@ class OutputFolder:
         Created with O_EXCL | O_NOFOLLOW relative to the folder: never a file through a symlink.
         """
         self.claim([name])
+        self._record(name)
         dfd, base = self._parent(name, create=True)
         try:
             self._unlink(base, dfd)
@@ -313,6 +386,7 @@ class OutputFolder:
                 yield f
                 f.flush()
                 os.fsync(f.fileno())
+            self._record(name)
             os.replace(tmp, base, src_dir_fd=dfd, dst_dir_fd=dfd)
             self._temps.discard(rel)
             self.files.add(name)
@@ -334,7 +408,11 @@ class OutputFolder:
         """Write the manifest (JSON) with ``files`` = every file orbatt has in the folder now."""
         name = name or self.manifest
         data["files"] = sorted(self.files | {name})
-        return self.write_text(name, json.dumps(data, indent=2, default=str) + "\n")
+        path = self.write_text(name, json.dumps(data, indent=2, default=str) + "\n")
+        if name == self.manifest:
+            self._listed = set(data["files"])
+            self._prune_record()            # the manifest lists them now
+        return path
 
     @contextlib.contextmanager
     def staging(self) -> Iterator[Path]:
@@ -349,6 +427,7 @@ class OutputFolder:
     def adopt(self, src: Union[str, Path], name: str) -> Path:
         """Move file ``src`` (in a :meth:`staging` folder) to ``name`` in the folder, atomically."""
         self.claim([name])
+        self._record(name)
         dfd, base = self._parent(name, create=True)
         try:
             os.replace(src, base, dst_dir_fd=dfd)
