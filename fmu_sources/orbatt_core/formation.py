@@ -43,6 +43,17 @@ Validity
   e = 0.01); :func:`linear_rsw` gives the first-order shape for any e.
 * sin i must not be small when z₀ cos φ ≠ 0 (δΩ has 1/sin i; the guidance
   itself refuses |sin i| < 1e-3).
+* The map is refused beyond :data:`MAX_SLOT_FRACTION` of a
+  (:func:`check_slot_validity`): |slot| = √(x₀² + y₀² + z₀²) ≤ 0.01·a
+  (68.2 km at a = 6823 km). Reasoning: the terms the map neglects are of
+  order |slot|²/a, i.e. a fraction |slot|/a of the slot itself (a slot y₀
+  ahead on a circle lies at radial −y₀²/(2a), along a·sin(y₀/a), not at
+  (0, y₀)); within 1 % of a they stay below 1 % of the slot (below 0.7 km at
+  the limit, 4 cm for a 500 m slot), the size of the ±e·|slot| shape error
+  the map already accepts for the paper's e = 0.01. Far outside it the
+  offsets are meaningless: ``along_m = 1e9`` (147 times a) gives an
+  along-track angle of 147 rad, which the guidance wraps, and the chaser
+  flies to a point 11,656 km from the slot asked for.
 * A radial offset x₀ ≠ 0 is not a force-free slot (δa changes the period):
   holding it costs continuous thrust. An along-track offset keeps δM, not δθ,
   constant in free flight, so on an eccentric target the guidance's slot and
@@ -55,6 +66,9 @@ from typing import TYPE_CHECKING, NamedTuple, Sequence
 
 if TYPE_CHECKING:                      # annotations only: elements imports NumPy
     from .elements import Elements
+
+#: [-] largest |slot| / a the first-order map is used for (see "Validity" above).
+MAX_SLOT_FRACTION = 0.01
 
 #: Names of the guidance's offsets, in the order of SPEC §2.2.
 OFFSET_NAMES = ("offset_a", "offset_e", "offset_i", "offset_raan", "offset_argp", "offset_theta")
@@ -116,6 +130,32 @@ def rsw_slot_offsets(slot: RSWSlot, a: float, i: float) -> tuple[float, float, f
         d_raan = node / math.sin(i)
     d_theta = y0 / a - math.cos(i) * d_raan
     return (x0, 0.0, d_i, d_raan, 0.0, d_theta)
+
+
+def check_slot_validity(slot: RSWSlot, a: float) -> None:
+    """Refuse a slot outside the first-order map's validity: |slot| ≤ :data:`MAX_SLOT_FRACTION` · a.
+
+    Parameters
+    ----------
+    slot : RSWSlot
+    a : float
+        [m] target semi-major axis.
+
+    Raises
+    ------
+    ValueError
+        Naming the largest distance field (``radial_m``, ``along_m`` or ``cross_m``), its value,
+        |slot| [m] and the allowed range [m] (the reasoning is in the module docstring).
+    """
+    fields = {"radial_m": float(slot.radial_m), "along_m": float(slot.along_m), "cross_m": float(slot.cross_m)}
+    size = math.sqrt(sum(v * v for v in fields.values()))
+    limit = MAX_SLOT_FRACTION * a
+    if not size <= limit:
+        bad = [k for k, v in fields.items() if not math.isfinite(v)]
+        key = bad[0] if bad else max(fields, key=lambda k: abs(fields[k]))
+        raise ValueError(f"{key} = {fields[key]:g} m is outside the first-order slot map's validity: "
+                         f"|slot| = sqrt(radial_m^2 + along_m^2 + cross_m^2) = {size:.6g} m must be "
+                         f"<= {MAX_SLOT_FRACTION:g} a = {limit:.6g} m")
 
 
 def linear_rsw(el_target: Elements, offsets: Sequence[float]) -> tuple[float, float, float]:

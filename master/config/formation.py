@@ -39,7 +39,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Optional, Sequence, Union
 
-from orbatt_core.formation import RSWSlot, rsw_slot_offsets
+from orbatt_core.formation import RSWSlot, check_slot_validity, rsw_slot_offsets
 
 from ..errors import ScenarioError
 from .scenario import Scenario, apply_overrides, from_table, load_scenario, parse_override, read_toml
@@ -220,8 +220,14 @@ def _slot_offsets(table: Any, base: Scenario, where: str) -> dict[str, float]:
             raise ScenarioError(f"{where}: slot.{key}: expected a finite number, got {value!r}")
         values[key] = float(value)
     t = base.target
+    slot = RSWSlot(**values)
     try:
-        offsets = rsw_slot_offsets(RSWSlot(**values), t.a_km * 1e3, math.radians(t.i_deg))
+        check_slot_validity(slot, t.a_km * 1e3)
+    except ValueError as exc:                       # names the field: slot.<field> = value
+        raise ScenarioError(f"{where}: slot.{exc} (target.a_km = {t.a_km:g}; orbatt_core/formation.py "
+                            f"says why)") from None
+    try:
+        offsets = rsw_slot_offsets(slot, t.a_km * 1e3, math.radians(t.i_deg))
     except ValueError as exc:
         raise ScenarioError(f"{where}: slot: {exc}") from None
     scale = (1.0, 1.0, 180.0 / math.pi, 180.0 / math.pi, 180.0 / math.pi, 180.0 / math.pi)

@@ -1,9 +1,12 @@
-"""Refusals name their cause (issue 20 point 5): the key that drives the work estimate.
+"""Refusals name their cause (issue 20 point 5): the key that drives the work estimate, and a
+formation slot outside the first-order map's validity with its key and allowed range.
 
 Truth: the estimate's own arithmetic (master/config/work.py) — the key whose value makes
 the estimate far larger than its default would is the cause, and it must be named first;
 a key the estimate does not depend on (the longer intervals of a min) must not be named.
+The slot range is the one orbatt_core/formation.py derives (|slot| <= 0.01 a).
 """
+import math
 import re
 from pathlib import Path
 
@@ -13,6 +16,7 @@ from master.config.formation import load_formation
 from master.config.scenario import load_scenario
 from master.config.work import estimate_work, ranked_drivers
 from master.errors import ScenarioError
+from orbatt_core.formation import MAX_SLOT_FRACTION, RSWSlot, check_slot_validity
 
 pytestmark = pytest.mark.core
 
@@ -107,3 +111,45 @@ def test_shares_add_up_and_factors_are_against_the_defaults():
     assert by_key["guidance.t_thrust_s"][1] == pytest.approx(w.steps / default)
     assert by_key["run.orbits"][1] == pytest.approx(1.0)
     assert "run.max_slew_s" not in by_key
+
+
+# ---------------------------------------------------------------- formation slots
+FORMATION = """name = "far"
+[run]
+orbits = 1.0
+[[chasers]]
+name = "lead"
+slot = {slot}
+"""
+
+
+def _formation(tmp_path, slot, overrides=()):
+    p = tmp_path / "f.toml"
+    p.write_text(FORMATION.format(slot=slot))
+    return load_formation(p, overrides)
+
+
+def test_a_slot_far_outside_the_first_order_map_is_refused_with_its_key_and_range(tmp_path):
+    with pytest.raises(ScenarioError) as info:
+        _formation(tmp_path, "{ along_m = 1e9 }")
+    msg = str(info.value)
+    assert "[[chasers]] #1 (lead): slot.along_m = 1e+09 m is outside the first-order slot map's validity" in msg
+    assert "must be <= 0.01 a = 68230 m" in msg and "target.a_km = 6823" in msg
+    # the largest component is named; the size is the length of the whole slot
+    with pytest.raises(ScenarioError, match=r"slot\.cross_m = -60000 m .* = 72111\d* m must be <= 0\.01 a"):
+        _formation(tmp_path, "{ along_m = 40000.0, cross_m = -60000.0 }")
+    with pytest.raises(ScenarioError, match=r"slot\.radial_m = 1e\+06 m"):
+        _formation(tmp_path, "{ along_m = 300.0 }", ["chasers.lead.slot.radial_m=1e6"])
+
+
+def test_slots_within_the_range_are_accepted(tmp_path):
+    a = 6823e3
+    edge = MAX_SLOT_FRACTION * a
+    f = _formation(tmp_path, f"{{ along_m = {edge * 0.6}, cross_m = {edge * 0.8 * (1 - 1e-12)} }}")
+    assert f.names == ("lead",)
+    check_slot_validity(RSWSlot(along_m=500.0, cross_m=200.0), a)          # the shipped slots, far inside
+    check_slot_validity(RSWSlot(radial_m=edge), a)                         # the limit itself
+    with pytest.raises(ValueError, match="radial_m"):
+        check_slot_validity(RSWSlot(radial_m=math.nextafter(edge, math.inf)), a)
+    with pytest.raises(ValueError, match="along_m = nan"):
+        check_slot_validity(RSWSlot(along_m=math.nan), a)
