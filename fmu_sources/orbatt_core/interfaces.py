@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from typing import Collection, Mapping, Optional, Sequence
 
 from .constants import J2_EARTH, MU_EARTH, PAPER_INERTIA, R_EARTH
-from .ranges import Range, non_negative, positive
+from .bounds import Range, non_negative, positive
 
 
 @dataclass(frozen=True)
