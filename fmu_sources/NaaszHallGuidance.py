@@ -1,10 +1,10 @@
 """FMU slave `NaaszHallGuidance` (role `guidance`): thin adapter over orbatt_core.guidance."""
+from orbatt_core.formation import OFFSET_NAMES
 from orbatt_core.guidance import Gains, naasz_hall
 from orbatt_core.interfaces import DESCRIPTIONS, PORTS
 from orbatt_core.ranges import check_parameters
 from orbatt_fmi import PortSlave
 
-_OFFSETS = ("offset_a", "offset_e", "offset_i", "offset_raan", "offset_argp", "offset_theta")
 _ERRORS = ("err_a", "err_e", "err_i", "err_raan", "err_argp", "err_theta")
 
 
@@ -20,7 +20,7 @@ class NaaszHallGuidance(PortSlave):
         self.t_thrust = v[ix["t_thrust"]]
         self.k_n = v[ix["k_n"]]
         self.accel_max = v[ix["accel_max"]]
-        self.offsets = tuple(v[ix[n]] for n in _OFFSETS)
+        self.offsets = tuple(v[ix[n]] for n in OFFSET_NAMES)
         self.gains = None if v[ix["auto_gains"]] else Gains(
             v[ix["k_a"]], v[ix["k_e"]], v[ix["k_i"]], v[ix["k_raan"]], v[ix["k_argp"]], self.k_n)
 

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any, Callable, Optional
 
 from orbatt_core import attitude as att_core
 from orbatt_core.controller import ControlOutput, lyapunov_control
+from orbatt_core.formation import OFFSET_NAMES
 from orbatt_core.gate import ThrustGateLogic
 from orbatt_core.guidance import Gains, naasz_hall
 from orbatt_core.kepler import propagate_with_accel, semi_major_axis
@@ -23,7 +24,6 @@ if TYPE_CHECKING:
     from ..config.scenario import Scenario
 
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
-OFFSET_KEYS = ("offset_a", "offset_e", "offset_i", "offset_raan", "offset_argp", "offset_theta")
 
 
 class CoreOrbits:
@@ -39,7 +39,7 @@ class CoreOrbits:
         g = sc.guidance
         p = role_parameters(sc, "guidance")
         self.gains = None if g.auto_gains else Gains(g.k_a, g.k_e, g.k_i, g.k_raan, g.k_argp, g.k_n)
-        self.offsets = tuple(p[k] for k in OFFSET_KEYS)
+        self.offsets = tuple(p[k] for k in OFFSET_NAMES)
         self.t_thrust, self.k_n, self.accel_max = g.t_thrust_s, g.k_n, g.accel_max_m_s2
 
     def step(self, t: float, h: float, accel: VecLike) -> None:
