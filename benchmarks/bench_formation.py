@@ -4,7 +4,7 @@
 
 Each formation is the paper_coupled system with N chasers in an along-track
 train (leads and slots spread over ±N·100 m, so every chaser does real work);
-every chaser has its own five FMU instances (master.engine.formation). Prints
+every chaser has its own five FMU instances (master.engine.timeline). Prints
 wall time, wall time per chaser, the ratio to N = 1 (linear scaling gives
 ratio ≈ N), and the process CPU time (the FMUs run in this process; less
 sensitive to a loaded machine than wall time). Not a test: timings depend on the machine.

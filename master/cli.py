@@ -12,24 +12,34 @@ crashed, hung past --fmi-timeout, returned fmi2Fatal or a non-finite value),
 130 interrupted (SIGINT, Ctrl-C), 143 terminated (SIGTERM).
 """
 import argparse
+import contextlib
+import json
 import os
 import signal
 import sys
 from pathlib import Path
 from types import FrameType
-from typing import NoReturn, Optional, Sequence
+from typing import Any, NoReturn, Optional, Sequence
 
 from orbatt_core import CoreError
 from orbatt_core.interfaces import ROLES
 
-from .engine.algorithms import ALGORITHMS
+from .campaign.cluster import apply_tls_options
+from .campaign.sweep import run_sweep
+from .config.formation import check_chaser_name
+from .config.locate import find_scenario, known_scenarios
+from .config.mission import Mission, load_mission, write_pinned_scenario
+from .config.sections import ALGORITHMS
+from .engine.supervise import run_mission_supervised
 from .errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED, EXIT_USAGE, OrbattError, Terminated
+from .fmi.build import MODELS, ROOT, build_all, compile_bytecode
+from .fmi.exchange import library
+from .output.folder import OutputFolder, write_figures
+from .output.formation_plots import draw_formation_folder, formation_chasers
+from .output.plots import check_run_folder, plot_run
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
-    from .fmi.build import MODELS, build_all
-    from .fmi.build import compile_bytecode
-    from .fmi.exchange import library
     build_all(models=args.models or MODELS, force=args.force)
     print(f"master's FMI exchange: {library()[1]}")
     compile_bytecode()
@@ -64,7 +74,6 @@ def _fmi_timeout(value: str) -> float:
 
 
 def _resolve_scenario(name: str) -> Path:
-    from .config.locate import find_scenario, known_scenarios
     p = Path(name)
     if p.is_file():
         return p
@@ -80,31 +89,39 @@ def _say(msg: str) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .engine.supervise import run_scenario_supervised
+    """``orbatt run``: load the mission once, check the options, run it supervised, pin, print."""
     scen = _resolve_scenario(args.scenario)
-    from .config.formation import Formation, load_any
-    sc = load_any(scen, args.set)          # a Formation for a file with [[chasers]]
-    for w in sc.warnings:
-        print(f"orbatt: warning: {w}", file=sys.stderr)
+    mission = load_mission(scen, args.set, args.algorithm)
+    for w in mission.warnings:
+        _say(f"warning: {w}")
     fmus = _parse_fmu_overrides(args.fmu)
     out = Path(args.out) if args.out else Path("out") / scen.stem
-    if args.pin and (args.backend != "fmi" or Path(args.pin).exists() or Path(args.pin).is_symlink()):
-        raise OrbattError(f"--pin {args.pin}: " + ("needs --backend fmi (the core back end runs no FMUs)"
-                          if args.backend != "fmi" else "exists; give a new file name (it is never overwritten)"))
-    if args.pin and hasattr(sc, "chasers"):
-        raise OrbattError(f"--pin {args.pin}: pinning a formation ([[chasers]]) is not implemented")
-    run_cfg = sc.base.run if isinstance(sc, Formation) else sc.run
-    # the simulation runs in a supervised child process (master.engine.supervise)
-    m = run_scenario_supervised(sc, out, fmi_timeout_s=args.fmi_timeout or run_cfg.fmi_call_timeout_s,
-                                report=_say,
-                                algorithm=args.algorithm, overrides=args.set,
-                                fmu_overrides=fmus, backend=args.backend,
-                                progress=not args.no_progress and sys.stderr.isatty() or args.progress,
-                                plot=not args.no_plot)
     if args.pin:
-        from .config.pinning import write_pinned_scenario
+        _check_pin(args.pin, args.backend, mission)
+    # the simulation runs in a supervised child process (master.engine.supervise)
+    m = run_mission_supervised(mission, out, fmi_timeout_s=args.fmi_timeout or mission.base.run.fmi_call_timeout_s,
+                               report=_say, fmu_overrides=fmus, backend=args.backend,
+                               progress=not args.no_progress and sys.stderr.isatty() or args.progress,
+                               plot=not args.no_plot)
+    if args.pin:
         pinned = {inst: (f["path"], f["sha256"]) for inst, f in m.get("fmus", {}).items()}
-        print(f"pinned scenario: {write_pinned_scenario(scen, pinned, args.pin, args.set, args.algorithm)}")
+        print(f"pinned scenario: {write_pinned_scenario(mission, pinned, args.pin)}")
+    _print_run(out, m)
+    return 0
+
+
+def _check_pin(pin: str, backend: str, mission: Mission) -> None:
+    """Refuse ``--pin FILE`` before the run: with the core back end, an existing FILE, a formation."""
+    if backend != "fmi":
+        raise OrbattError(f"--pin {pin}: needs --backend fmi (the core back end runs no FMUs)")
+    if Path(pin).exists() or Path(pin).is_symlink():
+        raise OrbattError(f"--pin {pin}: exists; give a new file name (it is never overwritten)")
+    if mission.formation:
+        raise OrbattError(f"--pin {pin}: pinning a formation ([[chasers]]) is not implemented")
+
+
+def _print_run(out: Path, m: dict[str, Any]) -> None:
+    """The lines ``orbatt run`` prints about a finished run (its manifest ``m``)."""
     s = m.get("summary", {})
     print(f"results in {out}/ (results.csv, events.csv, manifest.json"
           + (", figures" if m.get("figures") else "") + ")")
@@ -126,14 +143,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
               + (f"within {c['converged_below_m']:g} m from orbit {conv:.2f} on" if conv is not None
                  else f"not within {c['converged_below_m']:g} m")
               + f"; firings {c['firings']}, ΔV {c['delta_v_m_s']:.4f} m/s")
-    return 0
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    import json
-    from .output.folder import OutputFolder, write_figures
-    from .output.formation_plots import formation_chasers
-    from .output.plots import check_run_folder, plot_run
     d = Path(args.out_dir)
     chasers = formation_chasers(d)
     if chasers is not None:
@@ -152,12 +164,6 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 def _plot_formation(d: Path, chasers: Sequence[str]) -> int:
     """``orbatt plot`` of a formation's folder: each chaser's figures, then the formation's."""
-    import contextlib
-    import json
-    from .config.formation import check_chaser_name
-    from .output.folder import OutputFolder
-    from .output.formation_plots import draw_formation_folder
-    from .output.plots import check_run_folder
     for name in chasers:
         try:
             check_chaser_name(name)
@@ -180,9 +186,11 @@ def _plot_formation(d: Path, chasers: Sequence[str]) -> int:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
+    # fmpy (and the FMI wrapper on it) is loaded by the commands that open FMUs only
     from fmpy.validation import validate_fmu
     from .fmi.contracts import check_fmu_file
     from .fmi.fmu import read_description
+    from .fmi.pitfalls import pythonfmu_warnings, smoke_instantiate
     path = Path(args.fmu)
     read_description(path)       # check_archive first: bounded, confined, refused before anything is read
     if not args.static:
@@ -193,7 +201,6 @@ def _cmd_check(args: argparse.Namespace) -> int:
     if args.role is None:
         print(f"{path}: best-matching role: {role}")
     problems += [f"role '{role}': {p}" for p in role_problems]
-    from .fmi.pitfalls import pythonfmu_warnings, smoke_instantiate
     for w in pythonfmu_warnings(path, python_check=False):
         print(f"{path}: warning: {w}")
     if not args.static:      # runs the FMU's code: does its binary load and initialise?
@@ -213,8 +220,6 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .fmi.build import ROOT
-    from .campaign.sweep import run_sweep
     cap = 4 * (os.cpu_count() or 1)      # local worker processes: more than this only compete for the CPUs
     if args.workers is not None and not 1 <= args.workers <= cap:
         raise OrbattError(f"--workers {args.workers}: must be between 1 and {cap} (4 x the {os.cpu_count()} "
@@ -224,7 +229,6 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         if not camp.is_file() and cand.is_file():
             camp = cand
     out = Path(args.out) if args.out else Path("out") / camp.stem
-    from .campaign.cluster import apply_tls_options
     apply_tls_options(args.scheduler, args.tls_ca_file, args.tls_cert, args.tls_key)
     res = run_sweep(camp, out, workers=args.workers, scheduler=args.scheduler,
                     sample_time_limit_s=args.sample_time_limit,
@@ -246,7 +250,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
-    from .interop.ssp import export_ssp
+    from .interop.ssp import export_ssp    # reads modelDescription.xml with fmpy, loaded for this command only
     info = export_ssp(_resolve_scenario(args.scenario), Path(args.out), overrides=args.set,
                       fmu_overrides=_parse_fmu_overrides(args.fmu), report=_say, force=args.force)
     print(f"wrote {info['path']}: {len(info['fmus'])} components, {info['n_steps']} steps of "
@@ -405,7 +409,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_USAGE
-    from .fmi.fmu import install_exit_workaround
+    from .fmi.fmu import install_exit_workaround   # fmpy, loaded once a command line has parsed
     install_exit_workaround()   # pythonfmu 0.7 exit-time fault (see release_pythonfmu_states)
     try:
         signal.signal(signal.SIGTERM, _terminate)   # finally blocks run: files closed, lock released

@@ -31,20 +31,27 @@ import signal
 import sys
 import tempfile
 import time
+import socket
 import uuid
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Any, Callable, Iterable, Iterator, Optional, Sequence, Union
+from typing import IO, Any, Callable, Iterable, Iterator, Optional, Sequence, Union
+
+import numpy as np
+from tqdm import tqdm
 
 from ..config.campaign import KNOWN_METRICS, RUN_METRICS, Campaign, Sample, load_campaign, with_cli_options
+from ..config.locate import CONVERGED_M
+from ..config.mission import Mission
+from ..config.scenario import DEFAULT_FMUS, Scenario
+from ..config.sections import target_period
+from ..engine.supervise import run_mission_supervised
 from ..errors import CampaignError, OrbattError
-
-if TYPE_CHECKING:
-    from ..config.formation import Formation
-    from ..config.scenario import Scenario
-    from ..output.folder import OutputFolder
-
-#: A row of runs.csv: column → value (``index`` an int).
-Row = dict[str, Any]
+from ..fmi import build as build_mod
+from ..fmi.resolve import resolve_fmu
+from ..output.campaign_plots import Row, finite_float, plot_campaign
+from ..output.folder import OutputFolder
+from ..output.results import convergence_from_csv
+from .cluster import connect
 
 #: dask configuration of the LocalCluster (scheduler, nannies and workers). A run is one
 #: CPU-bound Python thread; the cluster's background work competes with it for the CPU
@@ -70,32 +77,30 @@ def _one_line(text: object) -> str:
     return text or "error"
 
 
-def run_sample(sc: Union[Scenario, Formation], index: int, run_dir: Union[str, Path], converged_below_m: float = 10.0,
+def run_sample(mission: Mission, index: int, run_dir: Union[str, Path], converged_below_m: float = 10.0,
                backend: str = "fmi", time_limit_s: Optional[float] = None,
                within: Optional[Union[str, Path]] = None) -> dict[str, Any]:
-    """Run one sample (on a worker): its scenario (or formation) into run_dir; return its metrics.
+    """Run one sample (on a worker): its mission into run_dir; return its metrics.
 
     Never raises for a failing run: the result's ``status`` is "ok" or the
     one-line error. A formation's metrics are the worst over its chasers
     (:func:`worst_over_chasers`) plus ``<chaser>.<metric>`` for each chaser.
     ``within``: the campaign folder run_dir must stay inside.
     """
-    from ..config.formation import Formation
-    from ..engine.supervise import run_scenario_supervised
     t0, c0 = time.perf_counter(), time.process_time()
     run_dir = Path(run_dir)
-    shared = sc.base if isinstance(sc, Formation) else sc     # a formation's shared [run] and [target]
+    shared = mission.base     # the shared [run] and [target]
     # an earlier run_dir (an interrupted campaign): its files are replaced, nothing else is touched
     metrics: dict[str, Any] = {}
     status = "ok"
     try:
         # in a supervised child: a crash or a hung FMU is this sample's failed row, the campaign goes on
-        m = run_scenario_supervised(sc, run_dir, fmi_timeout_s=shared.run.fmi_call_timeout_s,
-                                    time_limit_s=time_limit_s, backend=backend, progress=False, plot=False,
-                                    within=within)      # OUT/runs/<index> stays inside OUT
+        m = run_mission_supervised(mission, run_dir, fmi_timeout_s=shared.run.fmi_call_timeout_s,
+                                   time_limit_s=time_limit_s, backend=backend, progress=False, plot=False,
+                                   within=within)      # OUT/runs/<index> stays inside OUT
         s = m.get("summary", {})
-        if "chasers" in s:
-            per = {n: _chaser_metrics(s["chasers"][n], run_dir / n, shared, converged_below_m)
+        if "chasers" in s:       # a formation's summary: the worst over the chasers, and each chaser's
+            per = {n: _chaser_metrics(s["chasers"][n], run_dir / mission.folder(n), shared, converged_below_m)
                    for n in s["chasers"]}
             metrics = worst_over_chasers(per)
             metrics.update({f"{n}.{k}": v for n, d in per.items() for k, v in d.items()})
@@ -113,9 +118,6 @@ def run_sample(sc: Union[Scenario, Formation], index: int, run_dir: Union[str, P
 def _chaser_metrics(s: dict[str, Any], run_dir: Path, sc: Scenario, converged_below_m: float) -> dict[str, Any]:
     """The metrics of one chaser's summary ``s``; convergence measured again from its
     results.csv when the campaign's threshold is not the run's."""
-    from ..config.locate import CONVERGED_M
-    from ..engine.algorithms import target_period
-    from ..output.results import convergence_from_csv
     metrics = {k: s[k] for k in KNOWN_METRICS if k in s}
     if "final_rel_pos_m" in s and converged_below_m != s.get("converged_below_m", CONVERGED_M):
         t_conv = convergence_from_csv(run_dir / "results.csv", converged_below_m).time_s
@@ -149,7 +151,6 @@ def worst_over_chasers(per: dict[str, dict[str, Any]]) -> dict[str, Any]:
 
 def fmu_problems(specs: Iterable[str]) -> list[str]:
     """Why the project FMUs named in specs cannot be used as they are here (no building)."""
-    from ..fmi import build as build_mod
     fmu_dir = build_mod.fmu_dir()
     problems: list[str] = []
     for spec in sorted(set(specs)):
@@ -167,11 +168,9 @@ def fmu_problems(specs: Iterable[str]) -> list[str]:
 def worker_check(specs: Iterable[str]) -> dict[str, Any]:
     """Run on every worker before submitting: can it import the project and use the FMUs?
     (Also imports what a run needs, so the first sample's wall time is not an import time.)"""
-    import socket
-
+    # on purpose: import here (in the worker) what a run loads, fmpy included
     import fmpy  # noqa: F401
-    from ..engine import run  # noqa: F401
-    from ..engine import system  # noqa: F401
+    from ..engine import run, system  # noqa: F401
     return {"host": socket.gethostname(), "pid": os.getpid(), "python": sys.executable,
             "problems": fmu_problems(specs)}
 
@@ -271,26 +270,16 @@ def current_rows(rows: Iterable[Row], hashes: dict[int, str]) -> dict[int, Row]:
 
 
 # ---------------------------------------------------------------- summary and plots
-def _float(x: Any) -> Optional[float]:
-    """``x`` as a finite float, or None."""
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        return None
-    return v if math.isfinite(v) else None
-
-
 def summarize(rows: Sequence[Row], metrics: Sequence[str]) -> dict[str, dict[str, Any]]:
     """Statistics of each metric over the ok rows: {metric: {n, missing, mean, sd, min, p5, ...}}.
 
     ``missing`` counts ok runs without a value (e.g. convergence_orbit of a run
     that never converged).
     """
-    import numpy as np
     ok = [r for r in rows if r["status"] == "ok"]
     out: dict[str, dict[str, Any]] = {}
     for m in metrics:
-        vals = [v for v in (_float(r.get(m)) for r in ok) if v is not None]
+        vals = [v for v in (finite_float(r.get(m)) for r in ok) if v is not None]
         st: dict[str, Any] = {"n": len(vals), "missing": len(ok) - len(vals)}
         if vals:
             a = np.asarray(vals)
@@ -313,115 +302,6 @@ def write_summary(path: Union[str, Path], stats: dict[str, dict[str, Any]],
     return Path(path)
 
 
-#: Axis label of each metric (with its unit).
-METRIC_LABELS = {
-    "convergence_orbit": "convergence [target orbits]", "convergence_time_s": "convergence time [s]",
-    "final_rel_pos_m": "final |relative position| [m]", "final_slot_error_m": "final distance to the slot [m]",
-    "delta_v_m_s": "ΔV [m/s]",
-    "burn_time_s": "burn time [s]", "firings": "firings [count]", "failed_checks": "failed checks [count]",
-    "max_pointing_error_at_firing_deg": "max pointing error at firing [deg]",
-    "firings_above_limit": "firings above the pointing limit [count]",
-    "simulated_time_s": "simulated time [s]", "wall_time_s": "wall time of the run [s]",
-    "cpu_time_s": "CPU time of the worker [s]"}
-
-#: Units read from the end of a scenario key (the project puts the unit in every key that has one).
-KEY_UNITS = (("_m_s2", "m/s²"), ("_m_s", "m/s"), ("_m3_s2", "m³/s²"), ("_kg_m2", "kg·m²"), ("_N_m", "N·m"),
-             ("_rad_s", "rad/s"), ("_km", "km"), ("_deg", "deg"), ("_kg", "kg"), ("_m", "m"), ("_s", "s"),
-             ("_N", "N"))
-
-
-def metric_label(metric: str) -> str:
-    """Axis label of a metric, with its unit (``<chaser>.<metric>``: the chaser's)."""
-    if metric not in METRIC_LABELS and "." in metric:
-        chaser, base = metric.rsplit(".", 1)
-        return f"{chaser}: {METRIC_LABELS.get(base, base)}"
-    return METRIC_LABELS.get(metric, metric)
-
-
-def parameter_label(key: str) -> str:
-    """Axis label of a dotted scenario key, e.g. ``chaser.along_track_lead_km`` → ``... [km]``."""
-    for suffix, unit in KEY_UNITS:
-        if key.endswith(suffix):
-            return f"{key} [{unit}]"
-    return f"{key} [–]"
-
-
-def _param_axis(values: Sequence[Any]) -> tuple[list[Any], Optional[list[Any]]]:
-    """Numeric x values for a parameter column, with tick labels for categorical ones."""
-    nums = [_float(v) for v in values]
-    if all(v is not None for v in nums):
-        return nums, None
-    cats = sorted(set(values), key=str)
-    return [cats.index(v) for v in values], cats
-
-
-def _label_coincident(ax: Any, xs: Sequence[float], ys: Sequence[float]) -> None:
-    """Write ×n next to a point where n > 1 runs coincide (they would hide each other)."""
-    from collections import Counter
-    for (x, y), n in Counter(zip(xs, ys)).items():
-        if n > 1:
-            ax.annotate(f"×{n}", (x, y), xytext=(4, 2), textcoords="offset points", fontsize=7, color="tab:blue")
-
-
-def plot_campaign(out_dir: Union[str, Path], rows: Sequence[Row], params: Sequence[str],
-                  metrics: Sequence[str]) -> list[Path]:
-    """Histogram per metric and, per metric, a scatter against each varied parameter; PNG paths."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    plots = Path(out_dir) / "plots"
-    plots.mkdir(parents=True, exist_ok=True)
-    ok = sorted((r for r in rows if r["status"] == "ok"), key=lambda r: r["index"])
-    paths: list[Path] = []
-    for m in metrics:
-        values = [(r, _float(r.get(m))) for r in ok]
-        pairs = [(r, v) for r, v in values if v is not None]
-        fig, ax = plt.subplots(figsize=(5, 3.5))
-        if pairs:
-            ax.hist([v for _, v in pairs], bins=max(5, min(30, int(math.sqrt(len(pairs))) + 1)),
-                    color="tab:blue", edgecolor="white")
-        missing = len(ok) - len(pairs)
-        why = "never converged" if m.startswith("convergence_") else "without a value"
-        ax.set_title(f"{m} ({len(pairs)} runs" + (f", {missing} {why}" if missing else "") + ")",
-                     fontsize=9)
-        ax.set_xlabel(metric_label(m))
-        ax.set_ylabel("runs")
-        from matplotlib.ticker import MaxNLocator
-        ax.yaxis.set_major_locator(MaxNLocator(integer=True))     # counts are whole numbers
-        fig.tight_layout()
-        p = plots / f"hist_{m}.png"
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
-        paths.append(p)
-        if not params:
-            continue
-        fig, axes = plt.subplots(1, len(params), figsize=(4 * len(params), 3.3), squeeze=False)
-        nones = [r for r in ok if _float(r.get(m)) is None]
-        top = max((v for _, v in pairs), default=1.0)
-        for ax, key in zip(axes[0], params):
-            xs, cats = _param_axis([r.get(key, "") for r, _ in pairs + [(r, None) for r in nones]])
-            ys = [v for _, v in pairs]
-            ax.scatter(xs[:len(pairs)], ys, s=14, color="tab:blue", label="runs")
-            _label_coincident(ax, xs[:len(pairs)], ys)
-            if nones:
-                # runs without a value (e.g. never converged) are drawn above the others, not dropped
-                ax.scatter(xs[len(pairs):], [top * 1.05 + 1e-12] * len(nones), s=22, marker="^",
-                           color="tab:red", label=f"{why} ({len(nones)})")
-                ax.legend(fontsize=7, loc="best")
-            if cats is not None:
-                ax.set_xticks(range(len(cats)))
-                ax.set_xticklabels(cats, fontsize=7, rotation=20)
-            ax.set_xlabel(parameter_label(key), fontsize=8)
-            ax.set_ylabel(metric_label(m), fontsize=8)
-        fig.suptitle(f"{m} against each dispersed parameter ({len(ok)} ok runs)", fontsize=9)
-        fig.tight_layout()
-        p = plots / f"scatter_{m}.png"
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
-        paths.append(p)
-    return paths
-
-
 # ---------------------------------------------------------------- the client
 @contextlib.contextmanager
 def _sigint_ignored() -> Iterator[None]:
@@ -438,17 +318,14 @@ def _sigint_ignored() -> Iterator[None]:
         signal.signal(signal.SIGINT, old)
 
 
-def _prebuild(campaign: Campaign, scenarios: Iterable[Union[Scenario, Formation]]) -> set[str]:
+def _prebuild(campaign: Campaign, missions: Iterable[Mission]) -> set[str]:
     """Build (or check up to date) every project FMU the samples use, once, in the client.
     Returns the model specs used. Failures are left to the runs (they become failed rows)."""
-    from ..config.scenario import DEFAULT_FMUS
-    from ..fmi.resolve import resolve_fmu
     specs: set[str] = set()
     done: set[tuple[str, Optional[Path]]] = set()
     if campaign.backend != "fmi":
         return specs
-    singles = [c for sc in scenarios for c in ([x for _, x in sc.chasers] if hasattr(sc, "chasers") else [sc])]
-    for sc in singles:
+    for sc in (sc for m in missions for _, sc in m.spacecraft):
         base = Path(sc.source).parent if sc.source else None
         for inst in sc.instances:
             spec = sc.fmus.get(inst, DEFAULT_FMUS[inst])
@@ -464,11 +341,10 @@ def _prebuild(campaign: Campaign, scenarios: Iterable[Union[Scenario, Formation]
 
 def _open_cluster(workers: Optional[int], scheduler: Optional[str]) -> tuple[Any, Any]:
     """(Client, LocalCluster or None): connected to ``scheduler``, or a new local cluster of ``workers``."""
+    import dask                            # dask (heavy) is loaded when a campaign runs only
     from dask.distributed import Client, LocalCluster
     if scheduler:            # TLS from the Dask configuration; warns of plain tcp:// off this machine
-        from .cluster import connect
         return connect(scheduler, timeout="20s"), None
-    import dask
     n = workers or os.cpu_count() or 1
     scratch = tempfile.mkdtemp(prefix="orbatt-dask-")   # the workers' scratch space, removed on close
     with _sigint_ignored(), dask.config.set({**CLUSTER_CONFIG, "temporary-directory": scratch}):
@@ -539,7 +415,6 @@ class _Rows:
 
     def start_bar(self, total: int, initial: int) -> None:
         """A tqdm bar over the samples, ``initial`` of ``total`` already done."""
-        from tqdm import tqdm
         self.bar = tqdm(total=total, initial=initial, unit="run", desc=self.camp.name, dynamic_ncols=True)
         self.bar.set_postfix_str(f"failed {self.n_failed}")
 
@@ -561,11 +436,11 @@ class _Rows:
             self.bar.close()
 
 
-def _submit_and_collect(client: Any, camp: Campaign, submit: Sequence[tuple[Sample, Union[Scenario, Formation]]],
+def _submit_and_collect(client: Any, camp: Campaign, submit: Sequence[tuple[Sample, Mission]],
                         out: Path,
                         rows: _Rows, futures: list[Any], sample_time_limit_s: Optional[float] = None) -> None:
     """Submit one task per (sample, scenario) and record each result as it completes."""
-    from dask.distributed import as_completed
+    from dask.distributed import as_completed     # dask (heavy): loaded when a campaign runs only
     by_key: dict[str, Sample] = {}
     for s, sc in submit:
         root = out.resolve()         # the campaign folder; OUT/runs/<index> is not resolved (no symlink)
@@ -636,13 +511,11 @@ def run_sweep(campaign: Union[str, Path, Campaign], out_dir: Union[str, Path], w
     new), finished, interrupted, summary (see :func:`summarize`), wall_time_s,
     and the paths written. KeyboardInterrupt is re-raised after the cluster is closed.
     """
-    from ..output.folder import OutputFolder
     t_start = time.perf_counter()
     camp = campaign if isinstance(campaign, Campaign) else load_campaign(campaign)
     camp = with_cli_options(camp, samples, overrides)
     early = None
     if scheduler and client is None:   # a bad or unreachable scheduler is refused before out_dir is touched
-        from .cluster import connect
         client = early = connect(scheduler, timeout="20s")
     try:
         with OutputFolder(out_dir, manifest="campaign.json", report=report) as folder:
@@ -675,7 +548,7 @@ def _run_sweep(camp: Campaign, folder: OutputFolder, t_start: float, workers: Op
     own_client, cluster = client is None and bool(todo), None
     futures: list[Any] = []
     try:
-        submit: list[tuple[Sample, Union[Scenario, Formation]]] = []
+        submit: list[tuple[Sample, Mission]] = []
         for s in todo:       # samples whose scenario is refused are failed rows at once (no worker needed)
             sc, _, err = resolved[s.index]
             if sc is None:      # refused: resolve gives (None, hash, error)

@@ -40,18 +40,21 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Optional, Sequence, Union
+from typing import Any, Optional, Sequence, Union
+
+import numpy as np
+
+from orbatt_core.formation import RSWSlot
 
 from . import scenario as scenario_mod
+from .formation import CHASER_SECTIONS, OFFSET_KEYS, chaser_names
 from .locate import CONVERGED_M, find_scenario
+from .mission import Mission, mission_from_table
 from .schema import check_range, convert, field_default, toml_value
 from ..errors import CampaignError, OrbattError
 
-if TYPE_CHECKING:
-    from .formation import Formation
-
-#: What a sample resolves to: (Scenario or Formation, or None when refused; hash; error or None).
-Resolved = tuple[Union["scenario_mod.Scenario", "Formation", None], str, Optional[str]]
+#: What a sample resolves to: (its Mission, or None when refused; hash; error or None).
+Resolved = tuple[Optional[Mission], str, Optional[str]]
 
 #: Metrics of one run, in the order they are written to runs.csv (the default ``metrics``).
 METRICS = ("convergence_orbit", "convergence_time_s", "final_rel_pos_m", "delta_v_m_s", "burn_time_s",
@@ -143,7 +146,6 @@ class Campaign:
     # ------------------------------------------------------------ samples
     def generate(self) -> list[Sample]:
         """All samples, in index order. Deterministic in ``seed``."""
-        import numpy as np
         n = self.n_samples
         rng = np.random.default_rng(self.seed)
         draws: dict[str, list[Any]] = {}
@@ -168,45 +170,20 @@ class Campaign:
         return out
 
     def resolve(self, sample: Sample) -> Resolved:
-        """(Scenario, or Formation for a formation campaign, or None; hash; error or None) of a sample.
+        """(Mission, or None when refused; hash; error or None) of a sample.
 
-        The hash is a SHA-256 (16 hex digits) of the resolved scenario (its
-        dataclasses as JSON, without the file path) or, when the scenario is
-        refused, of the raw table after overrides.
+        The hash is a SHA-256 (16 hex digits) of the resolved mission (its
+        scenario, or every chaser's, as plain data without the file path,
+        :meth:`~master.config.mission.Mission.fingerprint`) and the back end or,
+        when the scenario is refused, of the error, the overrides, the algorithm
+        and the back end.
         """
-        if self.chasers:
-            return self._resolve_formation(sample)
         try:
-            raw = scenario_mod.apply_overrides(self.raw_scenario, sample.overrides)
-        except OrbattError as exc:
-            return None, _hash({"error": str(exc), "overrides": list(sample.overrides)}), str(exc)
-        try:
-            sc = scenario_mod.from_table(raw, self.scenario_path)
-            if self.algorithm:
-                sc = scenario_mod.with_algorithm(sc, self.algorithm)
-        except OrbattError as exc:
-            return None, _hash({"raw": raw, "algorithm": self.algorithm, "backend": self.backend}), str(exc)
-        d = sc.to_dict()
-        d.pop("source", None)
-        return sc, _hash({"scenario": d, "backend": self.backend}), None
-
-
-    def _resolve_formation(self, sample: Sample) -> Resolved:
-        """:meth:`resolve` of a formation sample: the Formation, its hash (every chaser's
-        scenario as resolved, without the file path) or the error."""
-        from .formation import formation_from_table
-        try:
-            f = formation_from_table(self.raw_scenario, self.scenario_path, sample.overrides)
-            if self.algorithm:
-                f = f.with_algorithm(self.algorithm)
+            m = mission_from_table(self.raw_scenario, self.scenario_path, sample.overrides, self.algorithm)
         except OrbattError as exc:
             return None, _hash({"error": str(exc), "overrides": list(sample.overrides),
                                 "algorithm": self.algorithm, "backend": self.backend}), str(exc)
-        d = f.to_dict()
-        d.pop("source", None)
-        for c in d["chasers"].values():
-            c.pop("source", None)
-        return f, _hash({"formation": d, "backend": self.backend}), None
+        return m, _hash({**m.fingerprint(), "backend": self.backend}), None
 
 
 def _hash(obj: Any) -> str:
@@ -293,7 +270,6 @@ def _check_any_key(src: str, key: Any, raw: dict[str, Any], what: str, example: 
 
 def _sets_itself(entry: Any, key: str) -> bool:
     """Whether a raw [[chasers]] entry gives scenario key ``key`` itself (or through its slot)."""
-    from .formation import OFFSET_KEYS
     if not isinstance(entry, dict):
         return False
     parts = key.split(".")
@@ -310,8 +286,6 @@ def _sets_itself(entry: Any, key: str) -> bool:
 def _check_formation_key(src: str, key: Any, raw: dict[str, Any], what: str, example: Any) -> None:
     """A formation's dotted key: ``chasers.<name>.<section>.<key>`` (one chaser's value, ``slot``
     included) or ``<section>.<key>`` (every chaser's: refused when a chaser gives it itself)."""
-    from orbatt_core.formation import RSWSlot
-    from .formation import CHASER_SECTIONS, chaser_names
     names = chaser_names(raw)
     shared = {k: v for k, v in raw.items() if k != "chasers"}
     parts = key.split(".") if isinstance(key, str) else []
@@ -421,16 +395,12 @@ def _read_scenario(src: str, doc: dict[str, Any], campaign_dir: Path) -> tuple[P
 
 
 def _check_base(raw: dict[str, Any], fixed: Sequence[str], src: str) -> dict[str, Any]:
-    """The raw table the keys are checked against, once the scenario with the ``fixed``
-    overrides is found valid (a formation: every chaser's scenario; its keys are checked
-    against the file's table, since ``chasers.<name>.`` overrides are applied when loading)."""
-    if "chasers" in raw:
-        from .formation import formation_from_table
-        formation_from_table(raw, src, fixed)
-        return raw
-    base_raw = scenario_mod.apply_overrides(raw, fixed)
-    scenario_mod.from_table(base_raw, src)
-    return base_raw
+    """The raw table the keys are checked against, once the mission with the ``fixed``
+    overrides is found valid: the table with ``fixed`` applied, or for a formation the file's
+    table (its keys are checked against the file's ``[[chasers]]`` entries, since
+    ``chasers.<name>.`` overrides are applied when loading)."""
+    m = mission_from_table(raw, src, fixed)
+    return raw if m.formation else scenario_mod.apply_overrides(raw, fixed)
 
 
 def _read_options(src: str, doc: dict[str, Any]) -> dict[str, Any]:
@@ -522,7 +492,6 @@ def load_campaign(path: Union[str, Path]) -> Campaign:
     options = _read_options(src, doc)
     dispersions, grid = _read_variations(src, doc, base_raw)
     samples = _read_samples(src, doc, dispersions, grid)
-    from .formation import chaser_names
     chasers = chaser_names(raw)
     if options["per_chaser"] and not chasers:
         raise CampaignError(f"{src}: per_chaser: the scenario {scen_path.name} has no [[chasers]] "

@@ -1,27 +1,31 @@
 """Cross-field checks of a scenario: the physics that no single field's range can express.
 
 Run by :func:`master.config.scenario.from_table` after every field has been
-type- and range-checked (:mod:`master.config.schema`), and again by
-:func:`master.config.scenario.with_algorithm` when ``--algorithm`` changes the
-algorithm. Each refusal is one :class:`ScenarioError` line naming the file and
+type- and range-checked (:mod:`master.config.schema`), once per table
+(``orbatt run --algorithm`` is applied to the table before,
+:func:`master.config.mission.load_mission`), and by
+:func:`master.config.scenario.with_algorithm` on a loaded scenario. Each refusal is one :class:`ScenarioError` line naming the file and
 the key, with the value and the reason.
 """
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, AbstractSet, Callable, NoReturn, Optional
+from typing import AbstractSet, Callable, NoReturn, Optional
 
 from orbatt_core import CoreError, ParameterError
 from orbatt_core.constants import R_EARTH
 from orbatt_core.interfaces import PARAMETER_RANGES
 from orbatt_core.ranges import check_unit_columns, check_values
 
-from ..errors import ScenarioError
-from .pinning import split_pin
-from .work import check_work
+import numpy as np
 
-if TYPE_CHECKING:
-    from .scenario import RunConfig, Scenario
+from orbatt_core.attitude import make_wheel_body
+
+from ..errors import ScenarioError
+from .parameters import role_parameters
+from .pinning import split_pin
+from .sections import ALGORITHMS, DEFAULT_FMUS, MODES, RunConfig, Scenario
+from .work import check_work
 
 #: Raises the one-line refusal of (section, key, reason).
 Refuser = Callable[[str, str, str], NoReturn]
@@ -35,7 +39,6 @@ def _refuser(src: Optional[str], overridden: AbstractSet[str]) -> Refuser:
 
 
 def _check_choices(sc: Scenario, bad: Refuser) -> None:
-    from .scenario import ALGORITHMS, MODES
     if sc.run.mode not in MODES:
         bad("run", "mode", f"must be one of {', '.join(MODES)}, got {sc.run.mode!r}")
     if sc.run.algorithm not in ALGORITHMS:
@@ -77,8 +80,6 @@ def _check_orbits(sc: Scenario, bad: Refuser) -> None:
 
 def _check_attitude(sc: Scenario, bad: Refuser) -> None:
     """Thruster axis non-zero; inertia symmetric positive definite; wheel axes unit and independent."""
-    import numpy as np
-    from orbatt_core.attitude import make_wheel_body
     norm = math.sqrt(sum(x * x for x in sc.spacecraft.thruster_axis_body))    # as the core computes it
     if not 0.0 < norm < math.inf:
         bad("spacecraft", "thruster_axis_body", "must be a non-zero vector of finite length")
@@ -129,8 +130,6 @@ def _check_steps(sc: Scenario, src: Optional[str], overridden: AbstractSet[str])
 
 def _check_parameters(sc: Scenario, src: Optional[str]) -> None:
     """``[parameters.<instance>]`` values against the ranges of the instance's model (project models)."""
-    from .parameters import role_parameters
-    from .scenario import DEFAULT_FMUS
     for inst, table in sc.parameters.items():
         model = split_pin(sc.fmus.get(inst) or DEFAULT_FMUS[inst])[0]
         if model not in PARAMETER_RANGES:

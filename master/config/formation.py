@@ -1,4 +1,4 @@
-"""Formation scenarios: one target, N chasers, each run as an ordinary single-chaser Scenario.
+"""Formation scenarios: the ``[[chasers]]`` tables, each expanded into an ordinary single-chaser table.
 
 A formation file is a scenario file (SPEC §4 tables, read by
 :mod:`master.config.scenario`) plus an array of ``[[chasers]]`` tables. The
@@ -22,28 +22,27 @@ ordinary tables (``[run]``, ``[target]``, ``[chaser]``, ``[spacecraft]``,
 A ``slot`` table (keys of :class:`orbatt_core.formation.RSWSlot`: radial_m,
 along_m, cross_m, cross_phase_deg) is converted to the guidance's offsets by
 :func:`orbatt_core.formation.rsw_slot_offsets` (first order; see there for
-its validity). Each chaser's merged table is checked by
+its validity). :func:`master.config.mission.mission_from_table` checks each
+chaser's merged table (:func:`chaser_table`) with
 :func:`master.config.scenario.from_table` exactly like a single scenario, so
 errors name the file, the chaser and the field. ``--set section.key=value``
 overrides apply to the shared tables (every chaser that does not override the
 key); ``--set chasers.<name>.section.key=value`` to one chaser.
 
-A file without ``[[chasers]]`` is today's single-chaser scenario, unchanged.
+A file without ``[[chasers]]`` is the mission of one spacecraft (:mod:`master.config.mission`).
 """
 from __future__ import annotations
 
 import copy
 import math
 import re
-from dataclasses import dataclass
-from pathlib import Path
-from typing import Any, Optional, Sequence, Union
+from typing import Any, Sequence
 
 from orbatt_core.formation import RSWSlot, rsw_slot_offsets
 
 from ..errors import ScenarioError
-from .scenario import Scenario, apply_overrides, from_table, load_scenario, parse_override, read_toml
-from .work import check_formation_work
+from .scenario import parse_override
+from .sections import Scenario
 
 #: Tables a [[chasers]] entry may override (run and target are shared).
 CHASER_SECTIONS = ("chaser", "spacecraft", "guidance", "attitude", "controller", "fmus", "parameters")
@@ -51,48 +50,6 @@ CHASER_KEYS = ("name", "slot") + CHASER_SECTIONS
 #: Scenario keys of the guidance offsets, in the order of orbatt_core.formation.OFFSET_NAMES.
 OFFSET_KEYS = ("offset_a_m", "offset_e", "offset_i_deg", "offset_raan_deg", "offset_argp_deg", "offset_theta_deg")
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_-]{0,31}$")
-
-
-@dataclass(frozen=True)
-class Formation:
-    """A formation scenario: the shared defaults and one checked Scenario per chaser.
-
-    Attributes
-    ----------
-    name, description, source : from the file
-    base : Scenario
-        The shared tables alone (what a chaser without overrides gets).
-    chasers : tuple of (str, Scenario)
-        Chaser name and its single-chaser scenario, in file order.
-    """
-    name: str
-    description: str
-    source: str
-    base: Scenario
-    chasers: tuple[tuple[str, Scenario], ...]
-
-    @property
-    def warnings(self) -> tuple[str, ...]:
-        """Warnings of every chaser's scenario, each once."""
-        return tuple(dict.fromkeys(w for _, sc in self.chasers for w in sc.warnings))
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        """The chasers' names, in file order."""
-        return tuple(n for n, _ in self.chasers)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Resolved values as plain data (for the manifest): every chaser's scenario."""
-        return {"name": self.name, "description": self.description, "source": self.source,
-                "chasers": {n: sc.to_dict() for n, sc in self.chasers}}
-
-    def with_algorithm(self, algorithm: str) -> Formation:
-        """The formation with ``run.algorithm`` replaced (``--algorithm``) in the shared and
-        every chaser's scenario, each checked again."""
-        import dataclasses
-        from .scenario import with_algorithm
-        return dataclasses.replace(self, base=with_algorithm(self.base, algorithm),
-                                   chasers=tuple((n, with_algorithm(sc, algorithm)) for n, sc in self.chasers))
 
 
 def chaser_names(raw: Any) -> tuple[str, ...]:
@@ -111,54 +68,7 @@ def check_chaser_name(name: Any) -> None:
         raise ValueError(f"expected a letter then letters, digits, _ or - (at most 32), got {name!r}")
 
 
-def is_formation(path: Union[str, Path]) -> bool:
-    """Whether the scenario file at ``path`` has ``[[chasers]]`` tables."""
-    return "chasers" in read_toml(path)
-
-
-def load_any(path: Union[str, Path], overrides: Optional[Sequence[str]] = ()) -> Union[Formation, Scenario]:
-    """A :class:`Formation` for a file with ``[[chasers]]``, else today's Scenario."""
-    return load_formation(path, overrides) if is_formation(path) else load_scenario(path, overrides)
-
-
-def load_formation(path: Union[str, Path], overrides: Optional[Sequence[str]] = ()) -> Formation:
-    """Read a formation file, apply ``--set`` overrides to the shared tables, check every chaser."""
-    return formation_from_table(read_toml(path), str(path), overrides)
-
-
-def formation_from_table(raw: dict[str, Any], src: str, overrides: Optional[Sequence[str]] = ()) -> Formation:
-    """A :class:`Formation` from a raw TOML table with ``[[chasers]]`` (not modified) and
-    ``--set`` overrides (``section.key=value`` for the shared tables,
-    ``chasers.<name>.section.key=value`` for one chaser); ``src`` names it in errors."""
-    raw = copy.deepcopy(raw)
-    entries = raw.pop("chasers", None)
-    if not isinstance(entries, list) or not entries or not all(isinstance(e, dict) for e in entries):
-        raise ScenarioError(f"{src}: chasers: expected one or more [[chasers]] tables")
-    shared = [o for o in overrides or () if not o.strip().startswith("chasers.")]
-    _chaser_overrides(entries, [o for o in overrides or () if o.strip().startswith("chasers.")])
-    raw = apply_overrides(raw, shared)
-    overridden = frozenset(".".join(parse_override(o)[0]) for o in shared)
-    base = from_table(raw, src, overridden)
-    check_formation_work(base, len(entries), src)
-    chasers: list[tuple[str, Scenario]] = []
-    seen: set[str] = set()
-    for k, entry in enumerate(entries, 1):
-        name = entry.get("name", f"chaser{k}")
-        where = f"{src}: [[chasers]] #{k}"
-        try:
-            check_chaser_name(name)
-        except ValueError as exc:
-            raise ScenarioError(f"{where}: name: {exc}") from None
-        if name in seen:
-            raise ScenarioError(f"{where}: name {name!r} is used by another chaser")
-        seen.add(name)
-        sc = from_table(_chaser_table(raw, entry, base, f"{where} ({name})"),
-                        f"{src} [[chasers]] {name}", overridden)
-        chasers.append((name, sc.replace(name=f"{base.name}.{name}", source=src)))
-    return Formation(base.name, base.description, src, base, tuple(chasers))
-
-
-def _chaser_overrides(entries: list[dict[str, Any]], overrides: Sequence[str]) -> None:
+def chaser_overrides(entries: list[dict[str, Any]], overrides: Sequence[str]) -> None:
     """Apply ``--set chasers.<name>.<section>.<key>=value`` to the [[chasers]] entries (in place)."""
     by_name = {e.get("name", f"chaser{k}"): e for k, e in enumerate(entries, 1)}
     for text in overrides:
@@ -174,7 +84,7 @@ def _chaser_overrides(entries: list[dict[str, Any]], overrides: Sequence[str]) -
         node[parts[-1]] = value
 
 
-def _chaser_table(raw: dict[str, Any], entry: dict[str, Any], base: Scenario, where: str) -> dict[str, Any]:
+def chaser_table(raw: dict[str, Any], entry: dict[str, Any], base: Scenario, where: str) -> dict[str, Any]:
     """The shared raw table with one [[chasers]] entry merged in (checked for unknown keys)."""
     unknown = sorted(set(entry) - set(CHASER_KEYS))
     if unknown:

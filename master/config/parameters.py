@@ -5,13 +5,12 @@ The one place where a scenario's units (km, degrees) become the FMUs' (m, rad).
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import Any, Sequence
 
 from orbatt_core.elements import coe2rv
 from orbatt_core.vec import Vec3, as_vec3
 
-if TYPE_CHECKING:
-    from .scenario import Scenario
+from .sections import Scenario
 
 D2R = math.pi / 180.0
 

@@ -2,12 +2,11 @@
 
 A pin states the SHA-256 the FMU file must have; :mod:`master.fmi.resolve`
 refuses a file with another hash before it is instantiated (a pinned model
-name is never rebuilt). :func:`write_pinned_scenario` writes a copy of a
+name is never rebuilt). :func:`master.config.scenario.write_pinned_scenario` writes a copy of a
 scenario, with its ``--set`` overrides applied and every FMU the run used
 given as ``"/abs/path.fmu@sha256:HEX"``, so that the run can be repeated with
 exactly the same binaries (``orbatt run --pin FILE``).
 """
-import datetime
 import re
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence, Tuple, Union
@@ -63,43 +62,3 @@ def dumps(table: Mapping[str, Any], header: Sequence[str] = ()) -> str:
             if isinstance(t, dict):
                 lines += ["", f"[{name}.{_key(sub)}]"] + [f"{_key(k)} = {toml_value(v)}" for k, v in t.items()]
     return "\n".join(lines) + "\n"
-
-
-def write_pinned_scenario(scenario_path: Union[str, Path], fmus: Mapping[str, Tuple[str, str]],
-                          dest: Union[str, Path],
-                          overrides: Sequence[str] = (), algorithm: Optional[str] = None) -> Path:
-    """Write a copy of a scenario that pins the FMUs a run used.
-
-    Parameters
-    ----------
-    scenario_path : path
-        The scenario file that was run.
-    fmus : mapping
-        Instance → ``(FMU path, SHA-256 hex)`` of every FMU the run used
-        (the manifest's ``fmus`` entries).
-    dest : path
-        File to write; must not exist (created exclusively, never overwritten).
-    overrides : sequence of str
-        The run's ``--set`` overrides, written into the copy.
-    algorithm : str, optional
-        The run's ``--algorithm``, written into the copy.
-
-    Returns
-    -------
-    Path of the written file. The copy loads to the same scenario values, with
-    ``[fmus]`` pinned (checked by loading it back before it is written).
-    """
-    from .scenario import apply_overrides, from_table, read_toml
-    src = Path(scenario_path)
-    raw = apply_overrides(read_toml(src), overrides)
-    table = pinned_table(raw, fmus, algorithm)
-    table.setdefault("name", src.stem)
-    dest = Path(dest)
-    from_table(table, str(dest))       # the copy must itself be a valid scenario
-    when = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
-    text = dumps(table, (f"pinned copy of {src.resolve()} written by `orbatt run --pin` at {when}",
-                         "every FMU is pinned to the SHA-256 of the file that ran; a changed file is refused",
-                         *(f"--set {o}" for o in overrides)))
-    with open(dest, "x", encoding="utf-8") as f:
-        f.write(text)
-    return dest

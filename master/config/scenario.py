@@ -6,9 +6,9 @@ file and the key; values are checked for type and physical sense before any
 FMU is touched. ``overrides`` (``--set section.key=value``) are applied to
 the raw table before checking.
 """
+import copy
 import dataclasses
 import sys
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import AbstractSet, Any, Iterable, Optional, Sequence, Union
 
@@ -17,183 +17,24 @@ if sys.version_info >= (3, 11):
 else:  # Python 3.10
     import tomli as tomllib
 
-from orbatt_core.constants import MU_EARTH, PAPER_INERTIA
-from orbatt_core.interfaces import DEFAULT_MODEL
-from orbatt_core.vec import Mat3, Vec3
+import numpy as np
 
-from ..engine.algorithms import ALGORITHMS as _ENGINE_ALGORITHMS
+from orbatt_core.attitude import make_wheel_body
+
 from ..errors import ScenarioError
+from .checks import check_scenario
 from .pinning import split_pin
-from .schema import build_section, quantity
+from .schema import build_section
+from .sections import (ALGORITHMS, DEFAULT_FMUS, INSTANCE_ROLES, MAX_BODY_RATE, MAX_CHASERS, MAX_OUTPUT_MB,
+                       MAX_STEPS, MAX_WHEEL_SPEED, MODE_INSTANCES, MODES, SECTIONS, AttitudeConfig,
+                       ChaserConfig, ControllerConfig, GuidanceConfig, RunConfig, Scenario, SpacecraftConfig,
+                       TargetConfig, end_time, target_period)
 
-MODES = ("coupled", "guidance_only", "attitude_only")
-#: Algorithm names a scenario may give (the engine's registry).
-ALGORITHMS = tuple(_ENGINE_ALGORITHMS)
-
-
-#: [-] default limit on the estimated communication steps of one run (see master.config.work).
-MAX_STEPS = 1e8
-#: [MB] default limit on the estimated size of results.csv + events.csv of one run.
-MAX_OUTPUT_MB = 10_000.0
-
-#: [-] default limit on the [[chasers]] of a formation (each runs four FMUs in the one process)
-MAX_CHASERS = 100.0
-#: [rad/s] largest initial body rate of a scenario (per axis)
-MAX_BODY_RATE = 100.0
-#: [rad/s] largest initial wheel speed of a scenario (per wheel)
-MAX_WHEEL_SPEED = 1.0e4
-
-_POS: dict[str, float] = {"gt": 0.0}
-_NONNEG: dict[str, float] = {"ge": 0.0}
-
-
-@dataclass(frozen=True)
-class RunConfig:
-    """What to run and how. ``mode``: coupled | guidance_only (ideal pointing,
-    no attitude FMUs) | attitude_only (no orbit FMUs)."""
-    mode: str = "coupled"
-    algorithm: str = "paper"
-    orbits: float = quantity(16.0, "", **_POS)                 # [-] target orbits to simulate (orbit modes)
-    duration_s: float = quantity(600.0, "s", **_POS)       # [s] simulated time of attitude_only runs
-    attitude_step_s: float = quantity(0.5, "s", **_POS)    # [s] attitude communication step
-    record_interval_s: float = quantity(10.0, "s", **_POS)  # [s] recording interval (events always recorded)
-    max_slew_s: float = quantity(600.0, "s", **_POS)       # [s] upper bound on the slew interval t1 - t0
-    guidance_period_s: float = quantity(100.0, "s", **_POS)  # [s] fixed-step algorithm: guidance sample period
-    orbit_step_s: float = quantity(10.0, "s", **_POS)      # [s] fixed-step algorithm: orbit step in guidance_only mode
-    max_steps: float = quantity(MAX_STEPS, "", **_POS)         # [-] refuse runs estimated to take more steps
-    max_output_mb: float = quantity(MAX_OUTPUT_MB, "MB", **_POS)  # [MB] refuse runs estimated to write more
-    max_chasers: float = quantity(MAX_CHASERS, "", **_POS)    # [-] refuse formations with more [[chasers]]
-    fmi_call_timeout_s: float = quantity(60.0, "s", **_POS)  # [s] limit on one FMI call (watchdog, docs/output_folder.md)
-
-
-@dataclass(frozen=True)
-class TargetConfig:
-    """Target orbit, classical elements (SPEC §4)."""
-    a_km: float = quantity(6823.0, "km", **_POS)
-    e: float = quantity(0.01, ge=0.0, lt=1.0)
-    i_deg: float = quantity(28.0, "deg", ge=0.0, le=180.0)
-    raan_deg: float = quantity(135.0, "deg")
-    argp_deg: float = quantity(90.0, "deg")
-    nu_deg: float = quantity(0.0, "deg")
-    mu_m3_s2: float = quantity(MU_EARTH, "m3/s2", **_POS)
-
-
-@dataclass(frozen=True)
-class ChaserConfig:
-    """Chaser = target elements plus these differences."""
-    along_track_lead_km: float = quantity(2.0, "km")    # dν = lead / a_target (SPEC §4 reading)
-    da_m: float = quantity(0.0, "m")
-    de: float = quantity(0.0)
-    di_deg: float = quantity(0.0, "deg")
-    draan_deg: float = quantity(0.0, "deg")
-    dargp_deg: float = quantity(0.0, "deg")
-    dnu_deg: float = quantity(0.0, "deg")
-
-
-@dataclass(frozen=True)
-class SpacecraftConfig:
-    mass_kg: float = quantity(100.0, "kg", **_POS)
-    thruster_axis_body: Vec3 = quantity((1.0, 0.0, 0.0))
-    pointing_limit_deg: float = quantity(5.0, "deg", gt=0.0, le=180.0)
-
-
-@dataclass(frozen=True)
-class GuidanceConfig:
-    t_thrust_s: float = quantity(100.0, "s", **_POS)
-    k_n: float = quantity(0.05, "", **_NONNEG)
-    auto_gains: bool = True
-    k_a: float = quantity(0.0, "1/s3", **_NONNEG)
-    k_e: float = quantity(0.0, "m2/s3", **_NONNEG)
-    k_i: float = quantity(0.0, "m2/s3", **_NONNEG)
-    k_raan: float = quantity(0.0, "m2/s3", **_NONNEG)
-    k_argp: float = quantity(0.0, "m2/s3", **_NONNEG)
-    accel_max_m_s2: float = quantity(0.0, "m/s2", **_NONNEG)
-    deadband_m_s2: float = quantity(1e-9, "m/s2", **_NONNEG)
-    offset_a_m: float = quantity(0.0, "m")
-    offset_e: float = quantity(0.0)
-    offset_i_deg: float = quantity(0.0, "deg")
-    offset_raan_deg: float = quantity(0.0, "deg")
-    offset_argp_deg: float = quantity(0.0, "deg")
-    offset_theta_deg: float = quantity(0.0, "deg")
-
-
-_I_PAPER = PAPER_INERTIA
-_EYE = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
-
-
-@dataclass(frozen=True)
-class AttitudeConfig:
-    inertia_kg_m2: Mat3 = _I_PAPER                # symmetric positive definite (master.config.checks)
-    wheel_inertia_kg_m2: Vec3 = quantity((0.005, 0.005, 0.005), "kg.m2", **_POS)
-    wheel_axis: Mat3 = _EYE                       # columns: unit spin axes (master.config.checks)
-    sigma0: Vec3 = quantity((0.0, 0.0, 0.0))
-    # bounds far above any spacecraft's tumble (< 1 rad/s) and any reaction wheel (about 600 rad/s),
-    # and far below rates that overflow the attitude integration (issue 10: 1e300 rad/s gave NaN)
-    omega0_rad_s: Vec3 = quantity((0.0, 0.0, 0.0), "rad/s", ge=-MAX_BODY_RATE, le=MAX_BODY_RATE)
-    wheel_speed0_rad_s: Vec3 = quantity((0.0, 0.0, 0.0), "rad/s", ge=-MAX_WHEEL_SPEED, le=MAX_WHEEL_SPEED)
-    max_substep_s: float = quantity(0.5, "s", **_POS)
-
-
-@dataclass(frozen=True)
-class ControllerConfig:
-    k1_N_m: float = quantity(1.0, "N.m", **_POS)
-    k2_N_m_s: float = quantity(2.0, "N.m.s", **_POS)
-    torque_max_N_m: float = quantity(0.1, "N.m", **_POS)
-    saturate: bool = True
-    sigma_ref: Vec3 = quantity((0.0, 0.0, 0.0))    # attitude_only runs: desired σ_R/N
-
-
-SECTIONS = {
-    "run": RunConfig, "target": TargetConfig, "chaser": ChaserConfig,
-    "spacecraft": SpacecraftConfig, "guidance": GuidanceConfig,
-    "attitude": AttitudeConfig, "controller": ControllerConfig,
-}
-
-#: Instance name → role, in the order the master creates them.
-INSTANCE_ROLES = {"target": "orbit", "chaser": "orbit", "guidance": "guidance",
-                  "attitude": "attitude", "controller": "controller", "gate": "gate"}
-
-#: Default FMU (project model name) for each instance: the paper's model of its role.
-DEFAULT_FMUS = {inst: DEFAULT_MODEL[role] for inst, role in INSTANCE_ROLES.items()}
-
-MODE_INSTANCES = {
-    "coupled": ("target", "chaser", "guidance", "attitude", "controller"),
-    "guidance_only": ("target", "chaser", "guidance"),
-    "attitude_only": ("attitude", "controller"),
-}
-
-
-@dataclass(frozen=True)
-class Scenario:
-    name: str
-    description: str
-    source: Optional[str]
-    run: RunConfig
-    target: TargetConfig
-    chaser: ChaserConfig
-    spacecraft: SpacecraftConfig
-    guidance: GuidanceConfig
-    attitude: AttitudeConfig
-    controller: ControllerConfig
-    fmus: dict[str, str] = field(default_factory=dict)        # instance -> FMU spec (model name or path)
-    parameters: dict[str, dict[str, float]] = field(default_factory=dict)  # instance -> {FMU variable: value}
-    warnings: tuple[str, ...] = ()                  # one-line warnings found while checking
-
-    @property
-    def instances(self) -> tuple[str, ...]:
-        """FMU instances of this scenario; the coupled fixed-step algorithm adds the thrust gate."""
-        names = MODE_INSTANCES[self.run.mode]
-        if self.run.mode == "coupled" and self.run.algorithm == "fixed-step":
-            names = names + ("gate",)
-        return names
-
-    def to_dict(self) -> dict[str, Any]:
-        """Resolved values as plain data (for the manifest)."""
-        return dataclasses.asdict(self)
-
-    def replace(self, **changes: Any) -> "Scenario":
-        """A copy with the given fields replaced (:func:`dataclasses.replace`)."""
-        return dataclasses.replace(self, **changes)
+__all__ = ["ALGORITHMS", "DEFAULT_FMUS", "INSTANCE_ROLES", "MAX_BODY_RATE", "MAX_CHASERS", "MAX_OUTPUT_MB",
+           "MAX_STEPS", "MAX_WHEEL_SPEED", "MODE_INSTANCES", "MODES", "SECTIONS", "AttitudeConfig",
+           "ChaserConfig", "ControllerConfig", "GuidanceConfig", "RunConfig", "Scenario", "SpacecraftConfig",
+           "TargetConfig", "apply_overrides", "end_time", "from_table", "load_scenario", "parse_override",
+           "read_toml", "scenario_warnings", "target_period", "with_algorithm"]
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
@@ -217,7 +58,6 @@ def parse_override(text: str) -> tuple[list[str], Any]:
 
 def apply_overrides(raw: dict[str, Any], overrides: Optional[Iterable[str]]) -> dict[str, Any]:
     """Apply ``section.key=value`` strings to a raw scenario table (copy returned)."""
-    import copy
     raw = copy.deepcopy(raw)
     for text in overrides or ():
         parts, value = parse_override(text)
@@ -243,9 +83,9 @@ def from_table(raw: Any, src: str = "<scenario>", overridden: AbstractSet[str] =
     """Build and check a :class:`Scenario` from a raw TOML table."""
     if not isinstance(raw, dict):
         raise ScenarioError(f"{src}: not a TOML table")
-    if "chasers" in raw:   # formations are read by master.config.formation (one Scenario per chaser)
+    if "chasers" in raw:   # formations are read by master.config.mission (one Scenario per chaser)
         raise ScenarioError(f"{src}: [[chasers]] makes a formation scenario: load it with "
-                            f"master.config.formation.load_formation (orbatt run does)")
+                            f"master.config.mission.load_mission (orbatt run does)")
     allowed = set(SECTIONS) | {"name", "description", "fmus", "parameters"}
     unknown = sorted(set(raw) - allowed)
     if unknown:
@@ -297,8 +137,6 @@ def scenario_warnings(sc: Scenario, raw: dict[str, Any], src: str) -> list[str]:
             out.append(f"{src}: [parameters.{inst}] is not used: a {sc.run.mode} run with the "
                        f"{sc.run.algorithm} algorithm has no instance '{inst}' ({', '.join(sc.instances)})")
     if sc.run.mode != "guidance_only":
-        import numpy as np
-        from orbatt_core.attitude import make_wheel_body
         try:
             a = sc.attitude
             J = np.array(make_wheel_body(a.inertia_kg_m2, a.wheel_inertia_kg_m2, a.wheel_axis).J)
@@ -348,6 +186,3 @@ def with_algorithm(sc: Scenario, algorithm: str) -> Scenario:
     out = sc.replace(run=dataclasses.replace(sc.run, algorithm=algorithm))
     check_scenario(out, sc.source)
     return out
-
-
-from .checks import check_scenario  # noqa: E402  (checks reads this module's tables)

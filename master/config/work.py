@@ -13,13 +13,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Optional
+from typing import Any, Optional
 
-from ..engine.algorithms import end_time
 from ..errors import ScenarioError
-
-if TYPE_CHECKING:
-    from .scenario import Scenario
+from .sections import Scenario, end_time
 
 #: [bytes] per results.csv row; the shipped scenarios' baselines have 121-327.
 BYTES_PER_ROW = 400

@@ -27,14 +27,14 @@ import math
 from typing import TYPE_CHECKING, Callable, Iterator, Optional, TypeVar, Union
 
 from orbatt_core.pointing import desired_attitude, pointing_error, thruster_axis_inertial
-from orbatt_core.kepler import orbital_period
 from orbatt_core.vec import norm
 
+from ..config.sections import ALGORITHMS as ALGORITHM_NAMES
+from ..config.sections import Scenario, end_time, target_period
 from ..errors import OrbattError
 from .protocol import AttitudeLoop, Gate, Orbits, System, Vec3
 
 if TYPE_CHECKING:
-    from ..config.scenario import Scenario
     from ..output.results import Recorder
 
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
@@ -46,19 +46,6 @@ def need(part: Optional[_T], what: str, algorithm: str) -> _T:
     if part is None:
         raise OrbattError(f"the {algorithm} algorithm needs the {what} subsystem, which this system does not have")
     return part
-
-
-def target_period(sc: Scenario) -> float:
-    """[s] orbital period of the target from the scenario's a and μ."""
-    a = sc.target.a_km * 1e3
-    return orbital_period(a, sc.target.mu_m3_s2)
-
-
-def end_time(sc: Scenario) -> float:
-    """[s] simulated span: ``orbits`` target periods, or ``duration_s`` for attitude-only runs."""
-    if sc.run.mode == "attitude_only":
-        return sc.run.duration_s
-    return sc.run.orbits * target_period(sc)
 
 
 class Outcome:
@@ -91,6 +78,11 @@ class _Base:
     def run(self, system: System) -> Outcome:
         """Run the system to the end time; the figures measured on the way."""
         raise NotImplementedError
+
+    def cycles(self, system: System) -> Iterator[float]:
+        """Run the system one cycle at a time, yielding the time [s] reached after each (the
+        event-driven algorithms; :func:`master.engine.timeline.interleave` drains them)."""
+        raise NotImplementedError(f"the {self.name} algorithm runs in lockstep, not in cycles")
 
     def record_sync(self, system: System, t: float, accel: Vec3 = ZERO3, u: Optional[Vec3] = None) -> None:
         """A row with every subsystem at time t (the orbits included)."""
@@ -269,8 +261,8 @@ class PaperAlgorithm(_Base):
     def cycles(self, system: System) -> Iterator[float]:
         """Run the loop one cycle (slew → check → fire, or coast) at a time, yielding the time reached.
 
-        :meth:`run` drains it; a formation master interleaves several chasers'
-        generators on one timeline (:mod:`master.engine.formation`).
+        :meth:`run` drains it; :func:`master.engine.timeline.interleave` drains the
+        generators of N spacecraft on one timeline.
         """
         pointing = pointing_for(self, system)
         t_t = self.sc.guidance.t_thrust_s
@@ -330,9 +322,9 @@ class FixedStepAlgorithm(_Base):
     def start(self, system: System) -> int:
         """Bind the algorithm to ``system`` before step 0; returns the number of steps n.
 
-        :meth:`run` calls :meth:`step` for k = 0 … n-1 and then :meth:`finish`; a
-        formation master does the same for each chaser on one timeline t = k·h
-        (:mod:`master.engine.formation`).
+        :meth:`run` calls :meth:`step` for k = 0 … n-1 and then :meth:`finish`;
+        :func:`master.engine.timeline.lockstep` does the same for N spacecraft on one
+        timeline t = k·h.
         """
         self._system = system
         self._pointing = pointing_for(self, system)
@@ -382,6 +374,13 @@ class AttitudeOnlyAlgorithm(_Base):
     name = "attitude-only"
 
     def run(self, system: System) -> Outcome:
+        for t in self.cycles(system):
+            self.progress(t)
+        return self.out
+
+    def cycles(self, system: System) -> Iterator[float]:
+        """Step the attitude loop, yielding the time [s] reached at each recorded row
+        (:meth:`run` drains it; :func:`master.engine.timeline.interleave` too)."""
         att = need(system.attitude, "attitude", self.name)
         att.set_reference(self.sc.controller.sigma_ref)
         h = self.h
@@ -394,13 +393,15 @@ class AttitudeOnlyAlgorithm(_Base):
             att.step(tk, hk)
             if (k + 1) % every == 0 or k == n - 1:
                 self.record_sync(system, tk + hk)
-                self.progress(tk + hk)
+                yield tk + hk
         self.out.t = self.t_end
-        return self.out
 
 
-#: The algorithms a scenario (``run.algorithm``) or ``--algorithm`` can name.
-ALGORITHMS = {"paper": PaperAlgorithm, "fixed-step": FixedStepAlgorithm}
+#: The class of each algorithm a scenario (``run.algorithm``) or ``--algorithm`` can name.
+ALGORITHMS: dict[str, type[_Base]] = {"paper": PaperAlgorithm, "fixed-step": FixedStepAlgorithm}
+if tuple(ALGORITHMS) != ALGORITHM_NAMES:      # the names are config's (master.config.sections.ALGORITHMS)
+    raise ImportError(f"master.engine.algorithms: classes for {tuple(ALGORITHMS)}, but the scenario "
+                      f"schema names the algorithms {ALGORITHM_NAMES}")
 
 
 def algorithm_for(sc: Scenario) -> type[_Base]:

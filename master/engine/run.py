@@ -1,27 +1,61 @@
-"""Run a scenario: system + algorithm + recorder + manifest, with progress and clean-up."""
+"""Run a mission: N ≥ 1 spacecraft, their systems, algorithms, recorders and manifests, on one timeline.
+
+:func:`run_mission` is the one run path, for one spacecraft or many (like
+FMPy's ``simulate_fmu``: everything is resolved before it starts, and it
+branches once, on the output layout). The mission
+(:class:`~master.config.mission.Mission`) was read and checked before; the run:
+
+1. opens every spacecraft's system (:class:`~master.engine.timeline.MissionSystem`)
+   and its output folder, claims every file it will write, evaluates each
+   guidance command at t = 0, and only then clears the previous run's files
+   (a run that cannot start leaves an earlier run as it was);
+2. writes each manifest (one builder, :func:`new_manifest`), then runs the
+   algorithms: the event-driven ones interleaved on one timeline, the
+   fixed-step one in lockstep (:mod:`master.engine.timeline`);
+3. closes every manifest with the outcome (also after an error or Ctrl-C) and
+   draws the figures.
+
+The output layout is the one branch: a mission without ``[[chasers]]`` writes
+its one spacecraft's ``results.csv``, ``events.csv`` and ``manifest.json`` at
+the root of ``--out``; a formation writes one such folder per chaser,
+``<out>/<name>/``, and ``<out>/manifest.json`` lists the chasers and carries
+the per-chaser summaries. For pandas::
+
+    pd.concat({n: pd.read_csv(out / n / "results.csv") for n in manifest["chasers"]},
+              names=["spacecraft", "row"])
+"""
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import os
 import signal
+import stat
 import threading
 import time
 from pathlib import Path
 from types import FrameType
-from typing import TYPE_CHECKING, Any, Callable, Iterator, Literal, Optional, Sequence, Union
+from typing import Any, Callable, Iterator, Literal, Mapping, Optional, Sequence, Union, cast
 
-from .algorithms import Outcome, algorithm_for, end_time, target_period
+from tqdm import tqdm
+
+from orbatt_core.formation import OFFSET_NAMES
+
+from ..config.formation import check_chaser_name
+from ..config.mission import Mission, load_mission, single_mission, with_algorithm
+from ..config.parameters import role_parameters
+from ..config.scenario import Scenario
 from ..errors import OrbattError
 from ..fmi import monitor
 from ..output.folder import OutputFolder, write_figures
+from ..output.formation_plots import FORMATION_FIGURES, draw_spacecraft_figures, plot_formation
+from ..output.plots import FIGURE_FILES
 from ..output.results import Recorder, now, package_versions
-from ..config.formation import Formation, is_formation
-from ..config.scenario import Scenario, load_scenario, with_algorithm
-from .system import open_system
-
-if TYPE_CHECKING:
-    from .protocol import System
+from ..config.sections import end_time, target_period
+from .algorithms import FixedStepAlgorithm, Outcome, _Base, algorithm_for
+from .protocol import System
+from .timeline import MissionSystem, formation_summary, interleave, labelled, lockstep
 
 #: Progress callback of a run: update(t [s], text shown beside the bar or None).
 Progress = Callable[[float, Optional[str]], None]
@@ -37,7 +71,6 @@ def _progress_bar(sc: Scenario, enabled: bool) -> Iterator[Progress]:
     if not enabled:
         yield _no_progress
         return
-    from tqdm import tqdm
     if sc.run.mode == "attitude_only":
         total, unit, scale = end_time(sc), "s", 1.0
     else:
@@ -108,111 +141,262 @@ def preflight(sc: Scenario, system: System) -> None:
         system.orbits.guidance()
 
 
-def run_scenario(scenario: Union[str, Path, Scenario, Formation], out_dir: Union[str, Path],
+def run_scenario(scenario: Union[str, Path, Scenario, Mission], out_dir: Union[str, Path],
                  algorithm: Optional[str] = None, overrides: Sequence[str] = (),
                  fmu_overrides: Optional[dict[str, str]] = None, backend: str = "fmi", progress: bool = True,
                  plot: bool = True, report: Optional[Callable[[str], None]] = None,
                  lock: bool = True) -> dict[str, Any]:
-    """Run a scenario file (or a loaded Scenario) and write results into out_dir.
+    """:func:`run_mission` of a scenario file (read and checked once with ``overrides`` and
+    ``algorithm``), of a loaded :class:`~master.config.mission.Mission`, or of one Scenario.
 
-    Returns the manifest dictionary. Raises :class:`OrbattError` subclasses with
-    one-line messages; KeyboardInterrupt is re-raised after everything is written.
-    The output folder is an :class:`~master.output.folder.OutputFolder` (locked unless
-    ``lock`` is False: a supervised child, whose parent holds the lock); only files the
-    folder's previous manifest lists are removed or replaced.
+    Returns the manifest dictionary (a formation's: the top-level one).
     """
-    if isinstance(scenario, Formation) or (not isinstance(scenario, Scenario) and is_formation(scenario)):
-        # [[chasers]]: N chasers on one timeline (master.engine.formation)
-        from .formation import run_formation
-        return run_formation(scenario, out_dir, algorithm, overrides, fmu_overrides, backend, progress,
-                             plot, report, lock)
-    with OutputFolder(out_dir, lock=lock, report=report) as folder:
-        return _run(scenario, folder, algorithm, overrides, fmu_overrides, backend, progress, plot, report)
+    if isinstance(scenario, Mission):
+        if overrides:
+            raise OrbattError("run_scenario: overrides need a scenario file, not a loaded mission")
+        mission = with_algorithm(scenario, algorithm) if algorithm else scenario
+    elif isinstance(scenario, Scenario):
+        if overrides:
+            raise OrbattError("run_scenario: overrides need a scenario file, not a loaded scenario")
+        mission = single_mission(scenario, algorithm)
+    else:
+        mission = load_mission(scenario, overrides, algorithm)
+    return run_mission(mission, out_dir, fmu_overrides, backend, progress, plot, report, lock)
 
 
-def _run(scenario: Union[str, Path, Scenario], folder: OutputFolder, algorithm: Optional[str],
-         overrides: Sequence[str], fmu_overrides: Optional[dict[str, str]], backend: str, progress: bool,
-         plot: bool, report: Optional[Callable[[str], None]]) -> dict[str, Any]:
-    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, overrides)
-    if algorithm:
-        sc = with_algorithm(sc, algorithm)
-    out = folder.path
-    if not os.access(out, os.W_OK):
-        raise OrbattError(f"--out {out}: the output folder is not writable")
-    system = _open_and_prepare(sc, folder, fmu_overrides, backend, plot, report)
-    manifest = _new_manifest(sc, backend, fmu_overrides, system)
-    folder.write_manifest(manifest)
-    wall0 = time.perf_counter()
-    rec, outcome = None, None
+def run_mission(mission: Mission, out_dir: Union[str, Path], fmu_overrides: Optional[Mapping[str, str]] = None,
+                backend: str = "fmi", progress: bool = True, plot: bool = True,
+                report: Optional[Callable[[str], None]] = None, lock: bool = True) -> dict[str, Any]:
+    """Run a mission of N ≥ 1 spacecraft into ``out_dir``.
+
+    Parameters
+    ----------
+    mission : Mission
+        Read and checked (:func:`master.config.mission.load_mission`).
+    out_dir : path-like
+        ``--out``: an :class:`~master.output.folder.OutputFolder` (locked unless ``lock`` is
+        False: a supervised child, whose parent holds the lock), and for a formation one per
+        chaser in it; only files the folders' previous manifests list are removed or replaced.
+    fmu_overrides : mapping, optional
+        ``--fmu`` instance (or ``<chaser>.<instance>``) → FMU.
+    backend : str
+        ``fmi`` or ``core`` (:data:`master.engine.system.BACKENDS`).
+    progress, plot : bool
+        A progress bar; the figures.
+    report : callable, optional
+        Receives one-line notes (an FMU built on first use).
+    lock : bool
+        Lock the output folders.
+
+    Returns
+    -------
+    dict
+        The manifest (a formation's: the top-level one, with the per-chaser summaries).
+
+    Raises
+    ------
+    OrbattError
+        Subclasses, with one-line messages; KeyboardInterrupt is re-raised after
+        everything is written.
+    """
+    with contextlib.ExitStack() as stack:
+        top = stack.enter_context(OutputFolder(out_dir, lock=lock, report=report))
+        if not os.access(top.path, os.W_OK):
+            raise OrbattError(f"--out {top.path}: the output folder is not writable")
+        system = MissionSystem(mission, fmu_overrides, backend=backend, report=report)
+        try:
+            folders = _open_folders(stack, top, mission, plot, lock, report)
+            stale = _stale_chasers(top, mission)
+            for name, member in system.members:
+                try:
+                    preflight(dict(mission.spacecraft)[name], member)
+                except OrbattError as exc:
+                    raise labelled(exc, system.labels[name]) from None
+            monitor.set_phase(monitor.PHASE_WRITING)    # a supervisor now records how the run ends
+            _clear_stale(top, stale, lock, report)
+            for folder in dict.fromkeys([top, *folders.values()]):
+                folder.clear()
+        except BaseException:
+            system.close()
+            raise
+        per_fmu = mission.fmu_overrides(fmu_overrides)
+        mans = {name: new_manifest(mission, name, backend, per_fmu[name], member)
+                for name, member in system.members}
+        manifest = (new_manifest(mission, None, backend, fmu_overrides, system) if mission.formation
+                    else mans[mission.names[0]])
+        _simulate(top, folders, mission, system, manifest, mans, progress)
+        if plot:
+            paths = draw_spacecraft_figures(folders, progress, manifests=mans)
+            if mission.formation:
+                paths += [str(top.path / n) for n in write_figures(top, lambda d: plot_formation(top.path, dest=d))]
+                manifest["figures"] = paths
+                top.write_manifest(manifest)
+        return manifest
+
+
+def new_manifest(mission: Mission, name: Optional[str], backend: str, fmu_overrides: Optional[Mapping[str, str]],
+                 system: Union[System, MissionSystem]) -> dict[str, Any]:
+    """A manifest as the run starts: what runs (the FMUs, their hashes, the scenario as resolved).
+
+    Parameters
+    ----------
+    mission : Mission
+    name : str or None
+        The spacecraft whose folder it describes (its ``scenario``); None: the formation's
+        top-level manifest (its ``formation`` and ``chasers``).
+    backend : str
+    fmu_overrides : mapping
+        The ``--fmu`` values that apply (a chaser's own, for a chaser).
+    system : System or MissionSystem
+        The spacecraft's system, or the mission's for the top-level manifest.
+    """
+    if name is None:
+        what: dict[str, Any] = {"formation": mission.to_dict(), "chasers": list(mission.names)}
+        sc, warnings = mission.base, mission.warnings
+    else:
+        sc = dict(mission.spacecraft)[name]
+        what = {"formation": mission.name, "spacecraft": name} if mission.formation else {}
+        what["scenario"] = sc.to_dict()
+        warnings = sc.warnings
+    return {"scenario_file": mission.source, **what, "algorithm": sc.run.algorithm,
+            "backend": backend, "fmu_overrides": dict(fmu_overrides or {}),
+            "versions": package_versions(), "start": now(), "end": None,
+            "finished": False, "interrupted": False, "error": None,
+            "warnings": list(warnings), "fmus": system.fmu_info,
+            "parameters_not_in_fmu": system.skipped_parameters,
+            "fmi_exchange": getattr(system, "exchange", None)}
+
+
+def _open_folders(stack: contextlib.ExitStack, top: OutputFolder, mission: Mission, plot: bool, lock: bool,
+                  report: Optional[Callable[[str], None]]) -> dict[str, OutputFolder]:
+    """{spacecraft: its OutputFolder} (``top`` itself for a mission without ``[[chasers]]``,
+    else ``<out>/<name>``), every file the run will write claimed in each."""
+    if mission.formation:
+        top.claim(("manifest.json",) + (FORMATION_FIGURES if plot else ()))
+    folders: dict[str, OutputFolder] = {}
+    for name in mission.names:
+        sub = mission.folder(name)
+        folders[name] = top if not sub else stack.enter_context(OutputFolder(
+            top.path / sub, lock=lock, report=report, within=top.path, option=f"--out (chaser {name})"))
+        folders[name].claim(RUN_FILES + (FIGURE_FILES if plot else ()))
+    return folders
+
+
+def _stale_chasers(top: OutputFolder, mission: Mission) -> list[str]:
+    """Chaser folders of the folder's previous formation run (its manifest's ``chasers``) that
+    this run does not have: real folders only (a symlink is never followed)."""
     try:
-        with _StopOnInterrupt() as stopper, _progress_bar(sc, progress) as update:
-            with _recorder(sc, system, folder) as rec:
-                def prog(t: float) -> None:
-                    stopper.check()
-                    update(t, f"fired {rec.events['fire_start']}, failed checks {rec.events['check_fail']}")
-                outcome = algorithm_for(sc)(sc, rec, prog).run(system)
+        old = json.loads(top.read_bytes(top.manifest)).get("chasers") or []
+    except (OSError, ValueError, AttributeError):
+        old = []
+    out: list[str] = []
+    for name in old:
+        try:
+            check_chaser_name(name)
+        except ValueError:
+            continue               # not a name orbatt gives a chaser folder
+        if mission.formation and name in mission.names:
+            continue
+        try:
+            if stat.S_ISDIR(os.lstat(top.path / name).st_mode):
+                out.append(name)
+        except OSError:
+            continue
+    return out
+
+
+def _clear_stale(top: OutputFolder, names: Sequence[str], lock: bool,
+                 report: Optional[Callable[[str], None]]) -> None:
+    """Remove what orbatt wrote in each stale chaser folder, then the folder if nothing else is left."""
+    for name in names:
+        with OutputFolder(top.path / name, lock=lock, report=report, option=f"--out (old chaser {name})") as f:
+            f.clear()
+        with contextlib.suppress(OSError):
+            (top.path / name).rmdir()          # only when empty: files of the user's stay, with their folder
+
+
+def _start(mission: Mission, system: MissionSystem, folders: dict[str, OutputFolder],
+           recs: dict[str, Recorder], algos: dict[str, _Base]) -> Callable[[Callable[[float], None]], None]:
+    """Fill every spacecraft's recorder and algorithm; returns ``drive(progress)``, which runs
+    them all on one timeline (the algorithm's scheduler, :mod:`master.engine.timeline`)."""
+    scs = dict(mission.spacecraft)
+    for name, member in system.members:
+        recs[name] = _recorder(scs[name], member, folders[name])
+        algos[name] = algorithm_for(scs[name])(scs[name], recs[name])
+    labels = system.labels
+    if issubclass(algorithm_for(mission.base), FixedStepAlgorithm):    # [run] is shared
+        members = [(labels[name], cast(FixedStepAlgorithm, algos[name]), member)
+                   for name, member in system.members]
+        return lambda progress: lockstep(members, progress)
+    loops = [(labels[name], algos[name].cycles(member)) for name, member in system.members]
+    return lambda progress: interleave(loops, progress)
+
+
+def _simulate(top: OutputFolder, folders: dict[str, OutputFolder], mission: Mission, system: MissionSystem,
+              manifest: dict[str, Any], mans: dict[str, dict[str, Any]], progress: bool) -> None:
+    """Run the spacecraft on one timeline; every manifest says how it ended (also on error or Ctrl-C)."""
+    recs: dict[str, Recorder] = {}
+    algos: dict[str, _Base] = {}
+    wall0 = time.perf_counter()
+    many = f"{len(mission.names)} chasers: " if mission.formation else ""
+    try:
+        for name, m in mans.items():
+            if m is not manifest:
+                folders[name].write_manifest(m)
+        top.write_manifest(manifest)
+        with _StopOnInterrupt() as stopper, _progress_bar(mission.base, progress) as update:
+            def prog(t: float) -> None:
+                stopper.check()
+                fired = sum(r.events["fire_start"] for r in recs.values())
+                failed = sum(r.events["check_fail"] for r in recs.values())
+                update(t, f"{many}fired {fired}, failed checks {failed}")
+            _start(mission, system, folders, recs, algos)(prog)
+            for rec in recs.values():
+                rec.close()
         manifest["finished"] = True
     except KeyboardInterrupt:
         manifest["interrupted"] = True
         raise
-    except OrbattError as exc:
-        manifest["error"] = str(exc)
-        raise
     except Exception as exc:
-        manifest["error"] = f"{type(exc).__name__}: {exc}"
+        manifest["error"] = str(exc) if isinstance(exc, OrbattError) else f"{type(exc).__name__}: {exc}"
         raise
     finally:
+        for rec in recs.values():
+            rec.close()
         try:
             system.close()
         finally:
-            _close_manifest(manifest, sc, rec, outcome, time.perf_counter() - wall0)
-            folder.write_manifest(manifest)
-    if plot:
-        from ..output.plots import plot_run
-        manifest["figures"] = [str(out / n) for n in write_figures(
-            folder, lambda d: plot_run(out, dest=d, progress=progress or None))]
-        folder.write_manifest(manifest)
-    return manifest
+            _finish(top, folders, mission, manifest, mans, recs, algos, time.perf_counter() - wall0)
 
 
-def _open_and_prepare(sc: Scenario, folder: OutputFolder, fmu_overrides: Optional[dict[str, str]], backend: str,
-                      plot: bool, report: Optional[Callable[[str], None]]) -> System:
-    """Open (check, instantiate, initialise) the system and run every check that can fail on the
-    inputs before the folder is touched; then clear the previous run's files. A run that cannot
-    start leaves an earlier run as it was."""
-    system = open_system(sc, fmu_overrides, backend=backend, report=report)
-    try:
-        from ..output.plots import FIGURE_FILES
-        folder.claim(RUN_FILES + (FIGURE_FILES if plot else ()))
-        preflight(sc, system)
-        monitor.set_phase(monitor.PHASE_WRITING)    # a supervisor now records how the run ends
-        folder.clear()
-    except BaseException:
-        system.close()
-        raise
-    return system
-
-
-def _new_manifest(sc: Scenario, backend: str, fmu_overrides: Optional[dict[str, str]],
-                  system: System) -> dict[str, Any]:
-    """The manifest as the run starts (the FMUs that run, their hashes, the scenario as resolved)."""
-    return {"scenario_file": sc.source, "scenario": sc.to_dict(), "algorithm": sc.run.algorithm,
-            "backend": backend, "fmu_overrides": dict(fmu_overrides or {}),
-            "versions": package_versions(), "start": now(), "end": None,
-            "finished": False, "interrupted": False, "error": None,
-            "warnings": list(sc.warnings), "fmus": system.fmu_info,
-            "parameters_not_in_fmu": system.skipped_parameters,
-            "fmi_exchange": getattr(system, "exchange", None)}
+def _finish(top: OutputFolder, folders: dict[str, OutputFolder], mission: Mission, manifest: dict[str, Any],
+            mans: dict[str, dict[str, Any]], recs: dict[str, Recorder], algos: dict[str, _Base],
+            wall: float) -> None:
+    """Every spacecraft's manifest with its outcome, then the formation's (also after an error or Ctrl-C)."""
+    per: dict[str, dict[str, Any]] = {}
+    scs = dict(mission.spacecraft)
+    for name, m in mans.items():
+        m.update(finished=manifest["finished"], interrupted=manifest["interrupted"], error=manifest["error"])
+        algo = algos.get(name)
+        _close_manifest(m, scs[name], recs.get(name), None if algo is None else algo.out, wall)
+        if "summary" in m:
+            per[name] = m["summary"]
+        if m is not manifest:
+            folders[name].write_manifest(m)
+    if mission.formation:
+        manifest["end"] = now()
+        manifest["wall_time_s"] = wall
+        if per:
+            manifest["summary"] = formation_summary(per)
+    top.write_manifest(manifest)
 
 
 def _recorder(sc: Scenario, system: System, folder: OutputFolder) -> Recorder:
     """The run's Recorder (results.csv, events.csv); the slot offsets from the guidance parameters."""
     offsets = (0.0,) * 6
     if system.orbits is not None:
-        from ..config.parameters import role_parameters
         g = role_parameters(sc, "guidance")
-        offsets = tuple(g[k] for k in ("offset_a", "offset_e", "offset_i", "offset_raan",
-                                       "offset_argp", "offset_theta"))
+        offsets = tuple(g[k] for k in OFFSET_NAMES)
     return Recorder(folder.path, system.orbits is not None, system.attitude is not None, sc.spacecraft.mass_kg,
                     offsets=offsets, folder=folder)
 

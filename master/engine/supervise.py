@@ -30,8 +30,11 @@ Exit codes: see :mod:`master.errors` and docs/output_folder.md.
 """
 from __future__ import annotations
 
+import atexit
 import contextlib
+import ctypes
 import importlib
+import json
 import os
 import pickle
 import shutil
@@ -42,13 +45,14 @@ import threading
 import time
 from pathlib import Path
 from types import FrameType
-from typing import TYPE_CHECKING, Any, Callable, Literal, Mapping, Optional, Sequence, Union
+from typing import Any, Callable, Literal, Mapping, Optional, Sequence, Union
 
-from ..errors import EXIT_INTERRUPTED, FMUFault, OrbattError
+from ..config.mission import Mission
+from ..errors import EXIT_INTERRUPTED, FMUFault, OrbattError, Terminated
 from ..fmi import monitor
-
-if TYPE_CHECKING:
-    from ..output.folder import OutputFolder
+from ..fmi.archive import new_extraction_dir
+from ..output.folder import OutputFolder
+from ..output.results import now
 
 #: [s] wall time between two looks of the parent at the child
 POLL_S = 0.1
@@ -134,7 +138,6 @@ def run_in_child(target: str, args: Sequence[Any] = (), kwargs: Optional[Mapping
     """
     # the child's TMPDIR: an owned temporary folder (master.fmi.archive), so that one left by a
     # supervisor that was itself killed (e.g. a Dask worker) is removed by the next orbatt process
-    from ..fmi.archive import new_extraction_dir
     work = new_extraction_dir()
     try:
         mm, st = monitor.open_status(work / "status", create=True)
@@ -240,8 +243,6 @@ def record_end(folder: OutputFolder, end: ChildEnd,
     the child wrote none but created result files, a manifest listing them is written.
     Nothing is written when the child touched nothing.
     """
-    import json
-    from ..output.results import now
     try:
         man = json.loads(folder.read_bytes(folder.manifest))
     except (OSError, ValueError):
@@ -289,19 +290,35 @@ def say_on_stderr(msg: str) -> None:
     print(f"orbatt: {msg}", file=sys.stderr)
 
 
-def run_scenario_supervised(sc: Any, out_dir: Union[str, Path], fmi_timeout_s: float = FMI_CALL_TIMEOUT_S,
-                            time_limit_s: Optional[float] = None, report: Optional[Callable[[str], None]] = None,
-                            within: Optional[Union[str, Path]] = None, **run_kwargs: Any) -> dict[str, Any]:
-    """:func:`master.engine.run.run_scenario` in a supervised child, the parent holding ``out_dir``'s lock.
+def run_mission_supervised(mission: Mission, out_dir: Union[str, Path], fmi_timeout_s: float = FMI_CALL_TIMEOUT_S,
+                           time_limit_s: Optional[float] = None, report: Optional[Callable[[str], None]] = None,
+                           within: Optional[Union[str, Path]] = None, **run_kwargs: Any) -> dict[str, Any]:
+    """:func:`master.engine.run.run_mission` in a supervised child, the parent holding ``out_dir``'s lock.
+
+    Parameters
+    ----------
+    mission : Mission
+        Read and checked in the parent; the child runs it as it is (it reads no file).
+    out_dir : path-like
+        ``--out``.
+    fmi_timeout_s : float
+        [s] limit on one FMI call.
+    time_limit_s : float, optional
+        [s] limit on the whole run (campaigns: per sample).
+    report : callable, optional
+        One-line notes; the child prints its own on stderr.
+    within : path-like, optional
+        A campaign's folder that ``out_dir`` must stay inside.
+    **run_kwargs
+        ``fmu_overrides``, ``backend``, ``progress``, ``plot`` of :func:`~master.engine.run.run_mission`.
 
     Returns the manifest. Raises what the run raised (KeyboardInterrupt for an interrupted
     run, :class:`~master.errors.Terminated` after SIGTERM) or :class:`~master.errors.FMUFault`
     for a crash, an FMI call timeout or the time limit, after the manifest says how it ended.
     """
-    from ..errors import Terminated
-    from ..output.folder import OutputFolder
     with OutputFolder(out_dir, report=report, within=within) as folder:   # within: a campaign's folder
-        end = run_in_child("master.engine.run:run_scenario", (sc, str(out_dir)), dict(run_kwargs, lock=False, report=report and say_on_stderr),
+        end = run_in_child("master.engine.run:run_mission", (mission, str(out_dir)),
+                           dict(run_kwargs, lock=False, report=report and say_on_stderr),
                            fmi_timeout_s=fmi_timeout_s, time_limit_s=time_limit_s)
         if end.how == "ok":
             return end.value
@@ -329,10 +346,8 @@ def _release_pythonfmu_at_exit() -> None:
 def _child_main(work_dir: str) -> int:
     """Entry of the child: run the request of ``work_dir``/request.pkl, write result.pkl; the exit code."""
     work = Path(work_dir)
-    import atexit
     atexit.register(_release_pythonfmu_at_exit)
     with contextlib.suppress(Exception):      # die with the parent (Linux)
-        import ctypes
         ctypes.CDLL(None).prctl(1, signal.SIGKILL)    # PR_SET_PDEATHSIG
     monitor.activate(work / "status")
     with open(work / "request.pkl", "rb") as f:

@@ -9,6 +9,7 @@ Both implement :class:`master.engine.protocol.System`.
 """
 from __future__ import annotations
 
+import importlib
 from typing import TYPE_CHECKING, Callable, Optional
 
 from ..errors import OrbattError
@@ -25,7 +26,6 @@ BACKENDS = {"fmi": ("master.engine.fmi_system", "FMISystem"),
 def open_system(sc: Scenario, fmu_overrides: Optional[dict[str, str]] = None, backend: str = "fmi",
                 report: Optional[Callable[[str], None]] = None) -> System:
     """The scenario's system on ``backend``; ``report`` receives one-line notes (FMUs built on first use)."""
-    import importlib
     try:
         module, cls = BACKENDS[backend]
     except KeyError:

@@ -20,11 +20,15 @@ records :func:`record_for` the archive (every chaser's variables for an exported
 
 Time in libcosim is integer nanoseconds; steps are counted, never accumulated.
 """
+import argparse
 import json
 import os
+import subprocess
 import sys
 import sysconfig
 import time
+import xml.etree.ElementTree as ET
+import zipfile
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence, Union
 
@@ -56,8 +60,6 @@ def read_experiment(ssp_path: PathLike) -> tuple[float, float, Optional[float]]:
     No orbatt_core/orbatt_fmi import: a process that only runs other masters loads
     the copies shipped inside the FMUs.
     """
-    import xml.etree.ElementTree as ET
-    import zipfile
     with zipfile.ZipFile(ssp_path) as z:
         root = ET.fromstring(z.read("SystemStructure.ssd"))
     ns = SSP_NS
@@ -91,8 +93,6 @@ def record_for(ssp_path: PathLike) -> tuple[str, ...]:
     """Variables to record from an archive: :data:`DEFAULT_RECORD` of its one coupled system, or
     of every chaser's (``<chaser>.`` + each name) when its components are ``<chaser>.<instance>``
     (an exported formation, :func:`master.interop.ssp.export_ssp`)."""
-    import xml.etree.ElementTree as ET
-    import zipfile
     with zipfile.ZipFile(ssp_path) as z:
         root = ET.fromstring(z.read("SystemStructure.ssd"))
     names = [c.get("name", "") for c in root.iter(f"{{{SSP_NS['ssd']}}}Component")]
@@ -126,7 +126,6 @@ def embedded_python_env(python: Optional[str] = None) -> dict[str, str]:
         ``LD_PRELOAD``, ``PYTHONHOME``, ``PYTHONPATH``.
     """
     if python and Path(python).resolve() != Path(sys.executable).resolve():
-        import subprocess
         code = "import json, sys; from master.interop.hosts import embedded_python_env; print(json.dumps(embedded_python_env()))"
         env: dict[str, str] = json.loads(subprocess.check_output([python, "-c", code], text=True))
         return env
@@ -325,7 +324,6 @@ def run_fmu_libcosim(fmu_path: PathLike, start_values: Mapping[str, float], outp
 # ---------------------------------------------------------------- command line
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """``python -m master.interop``: run an SSP archive in ecos or libcosim, or print the host environment."""
-    import argparse
     p = argparse.ArgumentParser(prog="python -m master.interop", description=(__doc__ or "").split("\n\n")[0])
     sub = p.add_subparsers(dest="cmd", required=True)
     for name in ("ecos", "libcosim"):
@@ -336,7 +334,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         s.add_argument("--every", type=int, default=20, help="record every K steps")
     sub.add_parser("env", help="print shell lines that let a C/C++ host run the pythonfmu FMUs")
     a = p.parse_args(argv)
-    from ..fmi.fmu import install_exit_workaround
+    from ..fmi.fmu import install_exit_workaround   # fmpy (heavy): loaded when a master is run only
     install_exit_workaround()   # the hosts load pythonfmu FMUs in this process
     if a.cmd == "env":
         for k, v in embedded_python_env().items():

@@ -13,7 +13,7 @@
   communication step;
 * ``resources/<Model>.fmu`` — each FMU once (target and chaser share one).
 
-A formation (a file with ``[[chasers]]``, :mod:`master.config.formation`) exports
+A formation (a file with ``[[chasers]]``, :mod:`master.config.mission`) exports
 one coupled system per chaser, its instances named ``<chaser>.<instance>``, each
 with the parameters of that chaser's scenario; no connection joins two chasers.
 
@@ -45,17 +45,16 @@ from typing import TYPE_CHECKING, Any, Callable, Optional, Sequence, Union
 
 from orbatt_fmi.slave import UNIT_EXPONENTS
 
-from ..engine.algorithms import end_time
+from ..config.checks import check_fixed_step
+from ..config.mission import Mission, load_mission, single_mission
+from ..config.parameters import role_parameters
+from ..config.sections import Scenario, end_time
+from ..engine.topology import coupled_connections
 from ..errors import OrbattError, ScenarioError
 from ..fmi.fmu import read_description
+from ..fmi.resolve import resolve_instance_fmus
 from .hosts import SSP_NS as NS
 from .hosts import read_experiment  # noqa: F401  (re-exported: (start, stop, step) of an archive)
-from ..config.formation import Formation, load_any
-from ..config.scenario import Scenario
-from ..config.parameters import role_parameters
-from ..config.checks import check_fixed_step
-from ..engine.topology import coupled_connections
-from ..fmi.resolve import resolve_instance_fmus
 
 if TYPE_CHECKING:
     from fmpy.model_description import ModelDescription, ScalarVariable
@@ -75,24 +74,13 @@ def connections(prefix: str = "") -> list[tuple[str, str, str, str]]:
     return [(c.src, a, c.dst, b) for c in coupled_connections(**names) for a, b in c.scalar_pairs()]
 
 
-def _scenario(scenario: Union[str, Path, Scenario, Formation], overrides: Sequence[str]) -> Union[Scenario, Formation]:
-    """A Scenario or a Formation (a file with ``[[chasers]]``)."""
-    if isinstance(scenario, (Scenario, Formation)):
+def _mission(scenario: Union[str, Path, Scenario, Mission], overrides: Sequence[str]) -> Mission:
+    """The mission of a scenario file (read and checked once), a loaded Mission or one Scenario."""
+    if isinstance(scenario, (Scenario, Mission)):
         if overrides:
             raise ScenarioError("export_ssp: overrides need a scenario file, not a loaded Scenario")
-        return scenario
-    return load_any(scenario, overrides)
-
-
-def _spacecraft(sc: Union[Scenario, Formation], fmu_overrides: Optional[dict[str, str]]
-                ) -> list[tuple[str, Scenario, Optional[dict[str, str]]]]:
-    """[(instance prefix, Scenario, its --fmu overrides)]: ``""`` for one chaser, ``"<name>."``
-    for each chaser of a formation (``--fmu <name>.<instance>`` or ``<instance>`` for all)."""
-    if not isinstance(sc, Formation):
-        return [("", sc, fmu_overrides)]
-    from ..engine.formation import split_fmu_overrides
-    per = split_fmu_overrides(sc.names, fmu_overrides)
-    return [(f"{name}.", csc, per[name]) for name, csc in sc.chasers]
+        return scenario if isinstance(scenario, Mission) else single_mission(scenario)
+    return load_mission(scenario, overrides)
 
 
 def instance_parameters(sc: Scenario, instance: str) -> dict[str, Any]:
@@ -135,15 +123,16 @@ def _check_target(out: Path, inputs: dict[str, Path], force: bool) -> None:
                           f"move it away or give --force to replace it")
 
 
-def export_ssp(scenario: Union[str, Path, Scenario, Formation], out_path: Union[str, Path], overrides: Sequence[str] = (),
+def export_ssp(scenario: Union[str, Path, Scenario, Mission], out_path: Union[str, Path], overrides: Sequence[str] = (),
                fmu_overrides: Optional[dict[str, str]] = None, report: Optional[Callable[[str], None]] = None,
                force: bool = False) -> dict[str, Any]:
     """Write the scenario's coupled fixed-step system as an SSP 1.0 archive.
 
     Parameters
     ----------
-    scenario : path-like or Scenario
-        A scenario TOML file (``run.mode = "coupled"``) or a loaded scenario.
+    scenario : path-like, Mission or Scenario
+        A scenario TOML file (``run.mode = "coupled"``; with ``[[chasers]]``, one coupled
+        system per chaser) or a loaded mission or scenario.
     out_path : path-like
         The ``.ssp`` file to write (parent folders are created).
     overrides : sequence of str
@@ -163,9 +152,11 @@ def export_ssp(scenario: Union[str, Path, Scenario, Formation], out_path: Union[
         (instance → FMU file), ``skipped_parameters`` (instance → names the
         FMU does not have).
     """
-    sc = _scenario(scenario, overrides)
-    h, n_steps, stop = _span(sc.base if isinstance(sc, Formation) else sc)
-    crafts = _spacecraft(sc, fmu_overrides)
+    sc = _mission(scenario, overrides)
+    h, n_steps, stop = _span(sc.base)
+    per = sc.fmu_overrides(fmu_overrides)
+    # [(instance prefix, Scenario, its --fmu overrides)]: "" for one spacecraft, "<name>." for each chaser
+    crafts = [(sc.prefix(name), csc, per[name]) for name, csc in sc.spacecraft]
     fmus: dict[str, Path] = {}
     mds: dict[str, ModelDescription] = {}
     entry_of: dict[Path, str] = {}

@@ -2,7 +2,7 @@
 
 A formation run folder holds ``manifest.json`` (with the list ``chasers``)
 and one folder per chaser in the single-run format
-(:mod:`master.engine.formation`); :func:`master.output.plots.plot_run` draws
+(:mod:`master.engine.run`); :func:`master.output.plots.plot_run` draws
 each chaser's own figures, :func:`plot_formation` the formation's:
 
 * ``formation_in_plane.png`` — every chaser's relative position in the
@@ -28,12 +28,12 @@ from orbatt_core.guidance import desired_elements
 from orbatt_core.kepler import kepler_propagate, orbital_period
 
 from ..config.locate import CONVERGED_M
-from .plots import _read_csv
+from .folder import OutputFolder, write_figures
+from .plots import _read_csv, plot_run
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from .folder import OutputFolder
 
 #: (chaser name, its orbit rows by column, its resolved scenario)
 Chaser = tuple[str, dict[str, np.ndarray], dict[str, Any]]
@@ -117,7 +117,7 @@ def plot_formation(out_dir: Union[str, Path], dest: Union[None, str, Path] = Non
     -------
     list of Path
     """
-    import matplotlib
+    import matplotlib              # matplotlib (heavy) is loaded when figures are drawn only
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -171,28 +171,25 @@ def formation_chasers(out_dir: Union[str, Path]) -> Optional[list[str]]:
     return list(names) if isinstance(names, list) else None
 
 
-def draw_formation_folder(top: OutputFolder, folders: dict[str, OutputFolder], progress: Optional[bool] = None,
-                          manifests: Optional[dict[str, dict[str, Any]]] = None) -> list[str]:
-    """Every chaser's figures (into its folder, listed in its manifest), then the formation's.
+def draw_spacecraft_figures(folders: dict[str, OutputFolder], progress: Optional[bool] = None,
+                            manifests: Optional[dict[str, dict[str, Any]]] = None) -> list[str]:
+    """Every spacecraft's figures into its folder (:func:`master.output.plots.plot_run`), each
+    listed in its manifest (the folder of a mission of one spacecraft is the run's own).
 
     Parameters
     ----------
-    top : OutputFolder
-        The formation's folder (receives :data:`FORMATION_FIGURES`).
     folders : dict
-        Chaser name → its :class:`~master.output.folder.OutputFolder`.
+        Spacecraft name → its :class:`~master.output.folder.OutputFolder`.
     progress : bool or None
         Progress bars of :func:`master.output.plots.plot_run`.
     manifests : dict, optional
-        Chaser name → its manifest (a run's, in memory); read from each folder when not given.
+        Spacecraft name → its manifest (a run's, in memory); read from each folder when not given.
 
     Returns
     -------
     list of str
         The paths of every figure written.
     """
-    from .folder import write_figures
-    from .plots import plot_run
     paths: list[str] = []
     for name, folder in folders.items():
         def draw(d: Path, f: OutputFolder = folder) -> list[Path]:
@@ -203,5 +200,12 @@ def draw_formation_folder(top: OutputFolder, folders: dict[str, OutputFolder], p
         folder.owned.add(folder.manifest)
         folder.write_manifest(man)
         paths += man["figures"]
-    return paths + [str(top.path / n) for n in write_figures(top, lambda d: plot_formation(top.path, dest=d))]
+    return paths
 
+
+def draw_formation_folder(top: OutputFolder, folders: dict[str, OutputFolder], progress: Optional[bool] = None,
+                          manifests: Optional[dict[str, dict[str, Any]]] = None) -> list[str]:
+    """Every chaser's figures (:func:`draw_spacecraft_figures`, same parameters), then the
+    formation's into ``top``, the formation's folder (:data:`FORMATION_FIGURES`); every path written."""
+    paths = draw_spacecraft_figures(folders, progress, manifests)
+    return paths + [str(top.path / n) for n in write_figures(top, lambda d: plot_formation(top.path, dest=d))]

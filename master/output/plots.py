@@ -20,7 +20,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Optional, Union
 
 import numpy as np
+from tqdm import tqdm
+
 from orbatt_core.kepler import orbital_period
+
+from ..errors import OrbattError
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -151,7 +155,7 @@ class RunData:
 # ---------------------------------------------------------------- helpers
 def _degree_ticks(ax: Axes, lo: float, hi: float) -> None:
     """Plain degree labels (1, 2, 5, 10, 20 ...) on a log axis spanning lo..hi [deg]."""
-    from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter
+    from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter   # matplotlib: when drawing only
     cands = [0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1, 2, 3, 5, 10, 20, 30, 50, 100, 180]
     ticks = [c for c in cands if lo <= c <= hi] or [lo, hi]
     ax.yaxis.set_major_locator(FixedLocator(ticks))
@@ -313,7 +317,7 @@ def fig_attitude_error(run: RunData, plt: Any) -> tuple[Figure, str]:
 def _three_axes(run: RunData, cols: str, ylabel: str, scale: float, limit: Optional[float] = None,
                 limit_label: str = "") -> Figure:
     """One panel per component of a vector column (body rates, wheel torques, wheel momentum)."""
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt        # matplotlib (heavy) is loaded when figures are drawn only
     fig, axes = plt.subplots(3, 1, figsize=(9, 6.5), sharex=True)
     sym, unit = ylabel.split(" ", 1)
     for k, ax in enumerate(axes, 1):
@@ -466,7 +470,6 @@ def check_run_folder(out_dir: Union[str, Path]) -> None:
     results.csv or events.csv missing, empty, not UTF-8, truncated (a last line cut short or rows of
     the wrong length), with a cell that is not a number, or results.csv without rows; manifest.json
     present but not a JSON object or with a scenario of the wrong shape."""
-    from ..errors import OrbattError
     out = Path(out_dir)
     res = out / "results.csv"
     if not res.is_file():
@@ -488,7 +491,6 @@ def check_run_folder(out_dir: Union[str, Path]) -> None:
 
 def _check_csv(path: Path, data: bytes, need_rows: bool) -> None:
     """One CSV file orbatt wrote: UTF-8, complete lines, the header's width, numbers (but 'event')."""
-    from ..errors import OrbattError
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -525,7 +527,6 @@ def _check_csv(path: Path, data: bytes, need_rows: bool) -> None:
 
 def _check_manifest_shape(man: Path, data: dict[str, Any]) -> None:
     """The parts of manifest.json the figures read: tables where tables are, the orbit's numbers."""
-    from ..errors import OrbattError
     sc = data.get("scenario") or {}
     parts = [("scenario", sc), ("summary", data.get("summary") or {})]
     if isinstance(sc, dict):
@@ -548,7 +549,6 @@ def _figure_progress(progress: Union[None, bool, Callable[[str], None]], total: 
         return progress, nothing, nothing
     if not progress:
         return (lambda name: None), nothing, nothing
-    from tqdm import tqdm
     bar = tqdm(total=total, unit="figure", desc="figures", leave=False)
     return (lambda name: bar.set_postfix_str(name)), (lambda: bar.update(1)), bar.close
 
@@ -567,7 +567,7 @@ def plot_run(out_dir: Union[str, Path], progress: Union[None, bool, Callable[[st
     dest : path-like, optional
         Where to write the PNGs (default: ``out_dir``; a run stages them first).
     """
-    import matplotlib
+    import matplotlib              # matplotlib (heavy) is loaded when figures are drawn only
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 

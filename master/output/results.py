@@ -15,21 +15,55 @@ import sys
 import time
 from importlib import metadata
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Any, Literal, NoReturn, Optional, Sequence, Union
+from typing import IO, Any, Literal, NoReturn, Optional, Protocol, Sequence, Union
 
 import numpy as np
 
 from orbatt_core.elements import coe2rv, relative_position_rsw, rsw_basis, rv2coe
 from orbatt_core.guidance import desired_elements
 from orbatt_core.kepler import semi_major_axis
-from orbatt_core.vec import VecLike
+from orbatt_core.vec import Vec3, VecLike
 
 from ..config.locate import CONVERGED_M
 from ..errors import OrbattError
+from .folder import OutputFolder
 
-if TYPE_CHECKING:
-    from ..engine.protocol import AttitudeLoop, Orbits
-    from .folder import OutputFolder
+
+
+class OrbitState(Protocol):
+    """What the Recorder reads of the orbits at a row's time (:class:`master.engine.protocol.Orbits` has it)."""
+
+    @property
+    def target_rv(self) -> tuple[Vec3, Vec3]:
+        """Target (r [m], v [m/s]) in N."""
+
+    @property
+    def chaser_rv(self) -> tuple[Vec3, Vec3]:
+        """Chaser (r [m], v [m/s]) in N."""
+
+    @property
+    def mu(self) -> float:
+        """[m³/s²] gravitational parameter."""
+
+
+class AttitudeState(Protocol):
+    """What the Recorder reads of the attitude loop (:class:`master.engine.protocol.AttitudeLoop` has it)."""
+
+    @property
+    def sigma(self) -> Vec3:
+        """MRP σ_B/N [-]."""
+
+    @property
+    def omega(self) -> Vec3:
+        """[rad/s] body rate in B."""
+
+    @property
+    def wheel_torque(self) -> Vec3:
+        """[N.m] wheel torques."""
+
+    @property
+    def h_wheel(self) -> Vec3:
+        """[N.m.s] wheel momentum."""
 
 ORBIT_COLUMNS = ["rel_pos_radial_m", "rel_pos_along_m", "rel_pos_cross_m", "slot_error_m",
                  "a_chaser_m", "a_target_m",
@@ -195,7 +229,7 @@ class Recorder:
         self._failed = False
         self.flush_every = flush_every
 
-    def row(self, t: float, orbits: Optional[Orbits] = None, attitude: Optional[AttitudeLoop] = None,
+    def row(self, t: float, orbits: Optional[OrbitState] = None, attitude: Optional[AttitudeState] = None,
             thrust_accel: VecLike = (0.0, 0.0, 0.0), accel_cmd_norm: Optional[float] = None,
             pointing_error: Optional[float] = None, attitude_error: Optional[float] = None) -> None:
         """One row at time t [s] from the subsystems' current values.
@@ -228,7 +262,7 @@ class Recorder:
         if self._since_flush >= self.flush_every or time.monotonic() - self._flushed_at > self.FLUSH_WALL_S:
             self.flush()
 
-    def _orbit_cells(self, t: float, orbits: Orbits, thrust_accel: VecLike,
+    def _orbit_cells(self, t: float, orbits: OrbitState, thrust_accel: VecLike,
                      accel_cmd_norm: Optional[float]) -> list[str]:
         """The orbit columns at time t (relative position, slot error, a, thrust), from the core."""
         (rc, vc), (rt, vt) = orbits.chaser_rv, orbits.target_rv
@@ -312,7 +346,6 @@ def write_manifest(out_dir: Union[str, Path], data: dict[str, Any], folder: Opti
     atomically, ``files`` listed), else into out_dir the same way (O_EXCL, no symlink followed)."""
     if folder is not None:
         return folder.write_manifest(data)
-    from .folder import OutputFolder
     with OutputFolder(out_dir, lock=False) as f:
         f.owned.add("manifest.json")           # the caller's own manifest
         return f.write_text("manifest.json", json.dumps(data, indent=2, default=str) + "\n")

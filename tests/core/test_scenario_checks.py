@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 from master.config.campaign import load_campaign
-from master.config.pinning import split_pin, write_pinned_scenario
+from master.config.pinning import split_pin
+from master.config.mission import load_mission, write_pinned_scenario
 from master.config.scenario import SECTIONS, load_scenario, with_algorithm
 from master.config.work import estimate_work
 from master.errors import CampaignError, ScenarioError
@@ -26,8 +27,7 @@ SINGLE = [p for p in SHIPPED if "[[chasers]]" not in p.read_text()]
 
 def _single_scenarios(path):
     """The single-chaser scenarios of a shipped file (one per chaser of a formation)."""
-    from master.config.formation import is_formation, load_formation
-    return [sc for _, sc in load_formation(path).chasers] if is_formation(path) else [load_scenario(path)]
+    return [sc for _, sc in load_mission(path).spacecraft]
 
 
 REFUSED = [  # --set override, fragments of the one-line message
@@ -181,7 +181,8 @@ def test_pinned_copy_loads_to_the_same_scenario(path, tmp_path):
         f = tmp_path / f"{inst}.fmu"
         f.write_bytes(inst.encode())
         fmus[inst] = (str(f), sha256(f))
-    dest = write_pinned_scenario(path, fmus, tmp_path / "pinned.toml", overrides, algorithm="fixed-step")
+    mission = load_mission(path, overrides, "fixed-step")     # orbatt run --set ... --algorithm fixed-step
+    dest = write_pinned_scenario(mission, fmus, tmp_path / "pinned.toml")
     back = load_scenario(dest)
     for name in SECTIONS:
         want = getattr(sc, name) if name != "run" else dataclasses.replace(sc.run, algorithm="fixed-step")
@@ -189,4 +190,4 @@ def test_pinned_copy_loads_to_the_same_scenario(path, tmp_path):
     assert back.parameters == sc.parameters
     assert back.fmus == {inst: f"{p}@sha256:{h}" for inst, (p, h) in fmus.items()}
     with pytest.raises(FileExistsError):                 # never overwrites a file
-        write_pinned_scenario(path, fmus, dest, overrides)
+        write_pinned_scenario(mission, fmus, dest)

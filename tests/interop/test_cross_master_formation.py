@@ -29,7 +29,7 @@ pytest.importorskip("ecospy")
 pytest.importorskip("libcosimpy")
 
 from cross_helpers import compare, from_master, from_ours, run_other  # noqa: E402
-from master.config.formation import load_formation  # noqa: E402
+from master.config.mission import load_mission  # noqa: E402
 from master.interop.ssp import export_ssp  # noqa: E402
 from formation_cases import TWO_CHASERS  # noqa: E402
 from once import once_per_session  # noqa: E402
@@ -60,7 +60,7 @@ def runs(tmp_path_factory, fmu_paths):
         out["ours"] = {n: from_ours(tmp / "ours" / n / "results.csv") for n in NAMES}
         out["raw"] = res
         out["alone"] = {}
-        for name, sc in load_formation(scenario, OVERRIDES).chasers:
+        for name, sc in load_mission(scenario, OVERRIDES).chasers:
             alone = export_ssp(sc, tmp / f"{name}.ssp")["path"]
             for m in ("ecos", "libcosim"):
                 (tmp / f"{m}_{name}").mkdir()

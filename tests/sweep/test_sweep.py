@@ -182,8 +182,9 @@ def test_samples_and_set_from_the_command_line(campaign_file):
     assert len(samples) == 3
     for s in samples:
         assert s.overrides[:3] == ("run.orbits=2", "run.orbits=1", "guidance.t_thrust_s=80.0")
-        sc, _, err = small.resolve(s)
+        mission, _, err = small.resolve(s)
         if err is None:
+            sc = mission.base
             assert sc.run.orbits == 1.0 and sc.guidance.t_thrust_s == 80.0
     for bad, where in ((dict(samples=0), "--samples"), (dict(overrides=["guidance.k_n=0.1"]), "guidance.k_n"),
                        (dict(overrides=["guidance.k_x=1"]), "k_x")):
@@ -216,7 +217,7 @@ def test_local_cluster_does_not_warn_when_8787_is_taken():
 
 
 def test_campaign_plot_labels_carry_units():
-    from master.campaign.sweep import metric_label, parameter_label
+    from master.output.campaign_plots import metric_label, parameter_label
     for m in METRICS:
         assert "[" in metric_label(m) and m not in ("",)
     assert parameter_label("chaser.along_track_lead_km").endswith("[km]")

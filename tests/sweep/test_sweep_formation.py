@@ -7,7 +7,7 @@ import pytest
 
 from master.campaign.sweep import run_sweep, worst_over_chasers
 from master.config.campaign import load_campaign
-from master.config.formation import load_formation
+from master.config.mission import load_mission
 from master.engine.run import run_scenario
 from master.errors import CampaignError
 
@@ -61,7 +61,7 @@ def test_formation_campaign_rows_equal_runs_of_each_sample(tmp_path):
     leads = set()
     for s in camp.generate():
         row = next(r for r in rows if int(r["index"]) == s.index)
-        f = load_formation(tmp_path / "pair.toml", s.overrides)
+        f = load_mission(tmp_path / "pair.toml", s.overrides)
         (_, a), (_, b) = f.chasers
         assert b.chaser.along_track_lead_km == float(row["chasers.b.chaser.along_track_lead_km"])
         assert a.chaser.along_track_lead_km == 1.0 and a.guidance.k_n == b.guidance.k_n == float(row["guidance.k_n"])

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from master.config.formation import load_formation
+from master.config.mission import load_mission
 from master.config.scenario import load_scenario
-from master.engine.formation import FormationSystem
+from master.engine.timeline import MissionSystem
 from master.engine.run import run_scenario
 from master.errors import FMUError, ScenarioError
 from orbatt_core.formation import RSWSlot, rsw_slot_offsets
@@ -40,7 +40,7 @@ def same_files(a, b):
 
 # ---------------------------------------------------------------- scenario format
 def test_chaser_tables_override_shared_defaults(tmp_path):
-    f = load_formation(formation_file(tmp_path, """
+    f = load_mission(formation_file(tmp_path, """
 [[chasers]]
 [[chasers]]
 name = "b"
@@ -76,7 +76,7 @@ parameters = { attitude = { max_substep = 0.25 } }
 ])
 def test_bad_chaser_tables_are_one_line_errors(tmp_path, entry, fragment):
     with pytest.raises(ScenarioError, match="f.toml") as exc:
-        load_formation(formation_file(tmp_path, entry))
+        load_mission(formation_file(tmp_path, entry))
     assert fragment in str(exc.value) and "\n" not in str(exc.value)
 
 
@@ -92,7 +92,7 @@ def test_fixed_step_two_chasers_each_equal_their_own_single_run(tmp_path):
     m = run_scenario(path, tmp_path / "f2", algorithm="fixed-step", overrides=sets, progress=False, plot=False)
     assert m["finished"] and m["algorithm"] == "fixed-step"
     assert {"near.gate", "far.gate"} <= set(m["fmus"]) and m["fmus"]["near.gate"]["model"] == "ThrustGate"
-    f = load_formation(path, sets)
+    f = load_mission(path, sets)
     for name, sc in f.chasers:
         m1 = run_scenario(sc, tmp_path / f"alone_{name}", algorithm="fixed-step", progress=False, plot=False)
         assert same_files(tmp_path / f"alone_{name}", tmp_path / "f2" / name), name
@@ -102,8 +102,8 @@ def test_fixed_step_two_chasers_each_equal_their_own_single_run(tmp_path):
 
 
 def test_fmu_swap_for_one_chaser_and_contracts_per_instance(tmp_path):
-    f = load_formation(formation_file(tmp_path, '[[chasers]]\nname = "a"\n[[chasers]]\nname = "b"\n'))
-    system = FormationSystem(f, {"b.controller": "MRPFeedbackController"})
+    f = load_mission(formation_file(tmp_path, '[[chasers]]\nname = "a"\n[[chasers]]\nname = "b"\n'))
+    system = MissionSystem(f, {"b.controller": "MRPFeedbackController"})
     try:
         assert system.fmu_info["a.controller"]["model"] == "LyapunovMRPController"
         assert system.fmu_info["b.controller"]["model"] == "MRPFeedbackController"
@@ -112,9 +112,9 @@ def test_fmu_swap_for_one_chaser_and_contracts_per_instance(tmp_path):
     finally:
         system.close()
     with pytest.raises(FMUError, match="no chaser 'c'"):
-        FormationSystem(f, {"c.attitude": "WheelRigidBody"})
+        MissionSystem(f, {"c.attitude": "WheelRigidBody"})
     with pytest.raises(FMUError, match=r"chaser 'b': FMU 'controller' .* does not fill role 'controller'"):
-        FormationSystem(f, {"b.controller": "KeplerOrbit"})
+        MissionSystem(f, {"b.controller": "KeplerOrbit"})
 
 
 # ---------------------------------------------------------------- the N-chaser master
@@ -140,7 +140,7 @@ def test_two_chasers_each_equal_their_own_single_run(tmp_path):
     sets = ["run.orbits=1.5"]
     m = run_scenario(path, tmp_path / "f2", overrides=sets, progress=False, plot=False)
     assert m["finished"] and m["chasers"] == ["near", "far"]
-    f = load_formation(path, sets)
+    f = load_mission(path, sets)
     for name, sc in f.chasers:
         run_scenario(sc, tmp_path / f"alone_{name}", progress=False, plot=False)
         assert same_files(tmp_path / f"alone_{name}", tmp_path / "f2" / name), name
@@ -158,7 +158,7 @@ def test_train4_converges_and_holds(tmp_path):
     """scenarios/formation_train4.toml meets its stated criterion (10 m, converged by orbit 8)."""
     m = run_scenario(SCEN / "formation_train4.toml", tmp_path / "t4", progress=False, plot=False)
     assert m["finished"] and len(m["chasers"]) == 4
-    f = load_formation(SCEN / "formation_train4.toml")
+    f = load_mission(SCEN / "formation_train4.toml")
     for name, sc in f.chasers:
         s = m["summary"]["chasers"][name]
         assert s["convergence_orbit"] is not None and s["convergence_orbit"] <= 8.0, (name, s)
@@ -184,20 +184,20 @@ def test_a_chaser_that_cannot_start_is_named_and_the_folder_left_alone(tmp_path)
 def test_set_reaches_one_chaser_or_all(tmp_path):
     path = formation_file(tmp_path, '[[chasers]]\nname = "a"\n[[chasers]]\nname = "b"\n'
                                     'guidance = { k_n = 0.2 }\n')
-    f = load_formation(path, ["guidance.k_n=0.07", "chasers.a.spacecraft.mass_kg=90",
+    f = load_mission(path, ["guidance.k_n=0.07", "chasers.a.spacecraft.mass_kg=90",
                               "chasers.b.slot.along_m=100"])
     a, b = dict(f.chasers)["a"], dict(f.chasers)["b"]
     assert a.guidance.k_n == 0.07 and b.guidance.k_n == 0.2          # the chaser's own value wins
     assert a.spacecraft.mass_kg == 90.0 and b.spacecraft.mass_kg == 100.0
     assert b.guidance.offset_theta_deg == pytest.approx(math.degrees(100.0 / 6823e3))
     with pytest.raises(ScenarioError, match="one of a, b"):
-        load_formation(path, ["chasers.c.spacecraft.mass_kg=90"])
+        load_mission(path, ["chasers.c.spacecraft.mass_kg=90"])
     with pytest.raises(ScenarioError, match=r"\[\[chasers\]\] a: unknown key\(s\) in \[spacecraft\]: mass"):
-        load_formation(path, ["chasers.a.spacecraft.mass=90"])
+        load_mission(path, ["chasers.a.spacecraft.mass=90"])
 
 
 def test_interleave_runs_the_earliest_chaser_next_and_never_goes_back():
-    from master.engine.formation import interleave
+    from master.engine.timeline import interleave
     order, seen = [], []
 
     def loop(name, times):
