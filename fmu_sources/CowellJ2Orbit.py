@@ -1,17 +1,12 @@
 """FMU slave `CowellJ2Orbit` (role `orbit`): thin adapter over orbatt_core.cowell."""
 from orbatt_core.cowell import check_settings, propagate
-from orbatt_core.interfaces import DESCRIPTIONS, PORTS
 from orbatt_core.kepler import semi_major_axis
-from orbatt_core.ranges import check_parameters
 from orbatt_fmi import PortSlave
 
 
 class CowellJ2Orbit(PortSlave):
-    PORTS = PORTS["CowellJ2Orbit"]
-    MODEL_DESCRIPTION = DESCRIPTIONS["CowellJ2Orbit"]
-
     def setup(self):
-        check_parameters("CowellJ2Orbit", self.PORTS, self.v)
+        self.check_parameters()
         ix, v = self.index, self.v
         self.mu, self.j2, self.r_eq = v[ix["mu"]], v[ix["j2"]], v[ix["r_eq"]]
         self.rtol, self.atol = v[ix["rtol"]], v[ix["atol_m"]]

@@ -1,16 +1,11 @@
 """FMU slave `KeplerOrbit` (role `orbit`): thin adapter over orbatt_core.kepler."""
-from orbatt_core.interfaces import DESCRIPTIONS, PORTS
 from orbatt_core.kepler import propagate_with_accel, semi_major_axis
-from orbatt_core.ranges import check_parameters
 from orbatt_fmi import PortSlave
 
 
 class KeplerOrbit(PortSlave):
-    PORTS = PORTS["KeplerOrbit"]
-    MODEL_DESCRIPTION = DESCRIPTIONS["KeplerOrbit"]
-
     def setup(self):
-        check_parameters("KeplerOrbit", self.PORTS, self.v)
+        self.check_parameters()
         self.mu = self.v[self.index["mu"]]
         self.r, self.vel = self.vec("r0"), self.vec("v0")
         semi_major_axis(self.r, self.vel, self.mu)   # refuses a non-elliptic start

@@ -1,18 +1,14 @@
 """FMU slave `LyapunovMRPController` (role `controller`): thin adapter over orbatt_core.controller."""
 from orbatt_core import attitude
 from orbatt_core.controller import lyapunov_control
-from orbatt_core.interfaces import DESCRIPTIONS, PORTS
-from orbatt_core.ranges import check_parameters
 from orbatt_fmi import PortSlave
 
 
 class LyapunovMRPController(PortSlave):
-    PORTS = PORTS["LyapunovMRPController"]
-    MODEL_DESCRIPTION = DESCRIPTIONS["LyapunovMRPController"]
     FEEDTHROUGH = True
 
     def setup(self):
-        check_parameters("LyapunovMRPController", self.PORTS, self.v)
+        self.check_parameters()
         ix, v = self.index, self.v
         self.body = attitude.make_wheel_body(self.mat("inertia"), self.vec("wheel_inertia"),
                                              self.mat("wheel_axis"), need_axis_inverse=True)

@@ -1,18 +1,14 @@
 """FMU slave `MRPFeedbackController` (role `controller`): thin adapter over orbatt_core.pd_controller."""
 from orbatt_core import attitude
-from orbatt_core.interfaces import DESCRIPTIONS, PORTS
 from orbatt_core.pd_controller import mrp_feedback_control
-from orbatt_core.ranges import check_parameters
 from orbatt_fmi import PortSlave
 
 
 class MRPFeedbackController(PortSlave):
-    PORTS = PORTS["MRPFeedbackController"]
-    MODEL_DESCRIPTION = DESCRIPTIONS["MRPFeedbackController"]
     FEEDTHROUGH = True
 
     def setup(self):
-        check_parameters("MRPFeedbackController", self.PORTS, self.v)
+        self.check_parameters()
         ix, v = self.index, self.v
         self.body = attitude.make_wheel_body(self.mat("inertia"), self.vec("wheel_inertia"),
                                              self.mat("wheel_axis"), need_axis_inverse=True)

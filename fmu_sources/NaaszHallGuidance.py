@@ -1,20 +1,16 @@
 """FMU slave `NaaszHallGuidance` (role `guidance`): thin adapter over orbatt_core.guidance."""
 from orbatt_core.formation import OFFSET_NAMES
 from orbatt_core.guidance import Gains, naasz_hall
-from orbatt_core.interfaces import DESCRIPTIONS, PORTS
-from orbatt_core.ranges import check_parameters
 from orbatt_fmi import PortSlave
 
 _ERRORS = ("err_a", "err_e", "err_i", "err_raan", "err_argp", "err_theta")
 
 
 class NaaszHallGuidance(PortSlave):
-    PORTS = PORTS["NaaszHallGuidance"]
-    MODEL_DESCRIPTION = DESCRIPTIONS["NaaszHallGuidance"]
     FEEDTHROUGH = True
 
     def setup(self):
-        check_parameters("NaaszHallGuidance", self.PORTS, self.v)
+        self.check_parameters()
         ix, v = self.index, self.v
         self.mu = v[ix["mu"]]
         self.t_thrust = v[ix["t_thrust"]]

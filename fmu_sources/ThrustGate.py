@@ -5,14 +5,10 @@ t + h after each fmi2DoStep(t, h). Outputs are computed when read after
 inputs changed (FEEDTHROUGH), at that time.
 """
 from orbatt_core.gate import ThrustGateLogic
-from orbatt_core.interfaces import DESCRIPTIONS, PORTS
-from orbatt_core.ranges import check_parameters
 from orbatt_fmi import PortSlave
 
 
 class ThrustGate(PortSlave):
-    PORTS = PORTS["ThrustGate"]
-    MODEL_DESCRIPTION = DESCRIPTIONS["ThrustGate"]
     FEEDTHROUGH = True
 
     def __init__(self, **kwargs):
@@ -24,7 +20,7 @@ class ThrustGate(PortSlave):
         self.t = float(start_time)
 
     def setup(self):
-        check_parameters("ThrustGate", self.PORTS, self.v)
+        self.check_parameters()
         ix, v = self.index, self.v
         self.logic = ThrustGateLogic(self.vec("thruster_axis"), v[ix["pointing_limit"]],
                                      v[ix["sample_period"]], v[ix["deadband"]])

@@ -1,18 +1,14 @@
 """FMU slave `WheelRigidBody` (role `attitude`): thin adapter over orbatt_core.attitude."""
 from orbatt_core import attitude
-from orbatt_core.interfaces import DESCRIPTIONS, PORTS
 from orbatt_core.mrp import to_short
-from orbatt_core.ranges import check_parameters
 from orbatt_fmi import PortSlave
 
 
 class WheelRigidBody(PortSlave):
-    PORTS = PORTS["WheelRigidBody"]
-    MODEL_DESCRIPTION = DESCRIPTIONS["WheelRigidBody"]
     LAZY_OUTPUTS = ("wheel_speed", "h_inertial")
 
     def setup(self):
-        check_parameters("WheelRigidBody", self.PORTS, self.v)
+        self.check_parameters()
         self.body = attitude.make_wheel_body(self.mat("inertia"), self.vec("wheel_inertia"),
                                              self.mat("wheel_axis"))
         self.max_substep = self.v[self.index["max_substep"]]

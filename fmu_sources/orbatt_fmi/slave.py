@@ -9,6 +9,8 @@ from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Boolean, Real
 
 from orbatt_core import CoreError, __version__ as CORE_VERSION
+from orbatt_core.interfaces import MODELS
+from orbatt_core.ranges import check_parameters
 
 #: SI base-unit exponents of the unit symbols ports may use (FMI 2.0 §2.2.2 BaseUnit).
 _SYMBOLS = {
@@ -95,6 +97,24 @@ class PortSlave(Fmi2Slave):
     author = "orbatt developers"
     license = "MIT"
     version = CORE_VERSION
+
+    def __init_subclass__(cls, **kwargs):
+        """A slave of a project model names it once, as its class name (which pythonfmu makes the
+        FMU's model name): its ``PORTS`` and ``MODEL_DESCRIPTION`` come from that model's registry
+        entry (:data:`orbatt_core.interfaces.MODELS`) unless the class sets them itself, as a
+        model outside the registry must."""
+        super().__init_subclass__(**kwargs)
+        spec = MODELS.get(cls.__name__)
+        if spec is not None:
+            if "PORTS" not in cls.__dict__:
+                cls.PORTS = spec.ports
+            if "MODEL_DESCRIPTION" not in cls.__dict__:
+                cls.MODEL_DESCRIPTION = spec.description
+
+    def check_parameters(self):
+        """Check the parameter values against the ranges of the model named by the class
+        (:func:`orbatt_core.ranges.check_parameters`); raises ``ParameterError``."""
+        check_parameters(type(self).__name__, self.PORTS, self.v)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from master.config.formation import load_formation
+from master.config.mission import load_mission
 from master.config.scenario import load_scenario
 from master.config.work import estimate_work, ranked_drivers
 from master.errors import ScenarioError
@@ -87,7 +87,7 @@ def test_the_formation_estimate_names_the_chasers_and_each_chasers_cause():
     and, first among the keys of one chaser's run, guidance.t_thrust_s, which made it 33 times
     the default's steps (1.81e7 each, 7.25e7 for the four)."""
     with pytest.raises(ScenarioError) as info:
-        load_formation(SCEN / "formation_train4.toml", ["guidance.t_thrust_s=0.01", "run.max_steps=5e7",
+        load_mission(SCEN / "formation_train4.toml", ["guidance.t_thrust_s=0.01", "run.max_steps=5e7",
                                                         "run.max_output_mb=1e5"])
     msg = str(info.value)
     assert "the formation would take about 7.25e+07 communication steps (4 [[chasers]] of about 1.81e+07" in msg
@@ -95,7 +95,7 @@ def test_the_formation_estimate_names_the_chasers_and_each_chasers_cause():
     assert "run.max_slew_s" not in msg and _named(msg)[0] == "guidance.t_thrust_s"
     # no cause but the length of the run: the span is named first
     with pytest.raises(ScenarioError, match=r"each chaser's run is driven by run\.orbits = 16, target\.a_km"):
-        load_formation(SCEN / "formation_train4.toml", ["run.max_steps=1e6"])
+        load_mission(SCEN / "formation_train4.toml", ["run.max_steps=1e6"])
 
 
 def test_shares_add_up_and_factors_are_against_the_defaults():
@@ -126,7 +126,7 @@ slot = {slot}
 def _formation(tmp_path, slot, overrides=()):
     p = tmp_path / "f.toml"
     p.write_text(FORMATION.format(slot=slot))
-    return load_formation(p, overrides)
+    return load_mission(p, overrides)
 
 
 def test_a_slot_far_outside_the_first_order_map_is_refused_with_its_key_and_range(tmp_path):

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from master.config.formation import load_any
+from master.config.mission import load_mission
 from master.engine.core_system import CORE_MODELS
 from master.engine.run import run_scenario
 from orbatt_core.interfaces import MODELS
@@ -29,8 +29,8 @@ ORBATT = [sys.executable, "-m", "master.cli"]
 
 def _short(path):
     """--set values that keep a run of ``path`` short (a third of an orbit, or 60 s of attitude)."""
-    sc = load_any(path)
-    base = getattr(sc, "base", sc)
+    sc = load_mission(path)
+    base = sc.base
     return ["run.duration_s=60"] if base.run.mode == "attitude_only" else ["run.orbits=0.3"]
 
 
@@ -73,8 +73,8 @@ def test_every_project_model_has_a_core_model():
 
 
 def _algorithms(name):
-    sc = load_any(SCEN / f"{name}.toml")
-    mode = getattr(sc, "base", sc).run.mode
+    sc = load_mission(SCEN / f"{name}.toml")
+    mode = sc.base.run.mode
     return ("paper",) if mode == "attitude_only" else ("paper", "fixed-step")
 
 
