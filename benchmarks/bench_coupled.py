@@ -34,15 +34,21 @@ def run_once(scenario, out, backend, orbits, algorithm):
            "--out", str(out), "--backend", backend, "--set", f"run.orbits={orbits}"]
     if algorithm:
         cmd += ["--algorithm", algorithm]
+    wall, cpu = run_process(cmd)
+    return wall, cpu, json.loads((Path(out) / "manifest.json").read_text())
+
+
+def run_process(cmd, cwd=ROOT):
+    """(wall [s], CPU [s] of the process tree, from ``getrusage``) of one child process, which
+    must succeed (else this process exits with its stderr)."""
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
     wall = time.perf_counter() - t0
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode:
-        sys.exit(f"{' '.join(cmd)} failed:\n{proc.stderr}")
-    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
-    return wall, cpu, json.loads((Path(out) / "manifest.json").read_text())
+        sys.exit(f"{' '.join(map(str, cmd))} failed (exit {proc.returncode}):\n{proc.stderr}")
+    return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
 
 
 def main():
