@@ -34,8 +34,9 @@ FMU loading, results.csv with a row every 1 s), and the same with ``--backend co
 the wall time of the whole process, its CPU time (``getrusage`` of the children) and the
 simulation alone (Basilisk: around ``ExecuteSimulation``; orbatt: the manifest's
 ``wall_time_s``, the stepping loop with its writing of results.csv). Best of ``--repeat``
-rounds by each figure; the ratios orbatt / Basilisk are from the round with the best
-orbatt FMI wall time (both measured in that round).
+rounds by each figure, and the ratios orbatt / Basilisk of those bests; then each round's
+own ratio of the whole-process walls and their median (on a shared machine the speed
+changes within seconds, so one round's ratio can be far off).
 
 Agreement: σ_B/N and ω_B/N every 10 s, Basilisk against orbatt, through the FMUs and on
 the core, must agree to ``--tolerance`` (1e-12) in every component, else the benchmark
@@ -48,6 +49,7 @@ import argparse
 import json
 import math
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -325,20 +327,23 @@ def main():
                 raise SystemExit(f"FAILED: the agreement run's results.csv ({backend}) differs from the timed run's")
             diffs[backend] = check_agreement(samples, kept, "FMUs" if backend == "fmi" else "core", args.tolerance)
 
-    best = min(rounds, key=lambda r: r["fmi"]["wall"])
-    b, f, c = best["bsk"], best["fmi"], best["core"]
+    bests = {side: {key: _best(rounds, side, key) for key in ("wall", "cpu", "sim")} for side in ("bsk", "fmi", "core")}
+    b, f, c = bests["bsk"], bests["fmi"], bests["core"]
     print(f"\n{SCENARIO}, {args.duration:g} s simulated ({rounds[0]['bsk']['steps']} Basilisk steps of "
           f"{params['step_s']:g} s), best of {args.repeat} rounds; {os.cpu_count()} CPUs, load average "
           f"{load_after[0]:.2f} {load_after[1]:.2f} {load_after[2]:.2f} (at the end)")
     print(f"{'':<34}{'wall [s]':>10}{'CPU [s]':>10}{'simulation [s]':>16}")
     for name, side in (("Basilisk (records every step)", "bsk"), ("orbatt, FMUs (results.csv, 1 s)", "fmi"),
                        ("orbatt, --backend core", "core")):
-        print(f"{name:<34}{_best(rounds, side, 'wall'):>10.2f}{_best(rounds, side, 'cpu'):>10.2f}"
-              f"{_best(rounds, side, 'sim'):>16.2f}")
+        print(f"{name:<34}{bests[side]['wall']:>10.2f}{bests[side]['cpu']:>10.2f}{bests[side]['sim']:>16.2f}")
     print(f"Basilisk set-up (imports, building the simulation) {min(r['bsk']['setup'] for r in rounds):.2f} s")
-    print(f"orbatt FMUs / Basilisk, round {rounds.index(best) + 1}: whole process {f['wall'] / b['wall']:.2f}x "
-          f"(CPU {f['cpu'] / b['cpu']:.2f}x), simulation alone {f['sim'] / b['sim']:.2f}x;  "
-          f"core / Basilisk: whole process {c['wall'] / b['wall']:.2f}x, simulation alone {c['sim'] / b['sim']:.2f}x")
+    print(f"best / best: orbatt FMUs / Basilisk: whole process {f['wall'] / b['wall']:.2f}x (CPU {f['cpu'] / b['cpu']:.2f}x), "
+          f"simulation alone {f['sim'] / b['sim']:.2f}x;  core / Basilisk: whole process {c['wall'] / b['wall']:.2f}x "
+          f"(CPU {c['cpu'] / b['cpu']:.2f}x), simulation alone {c['sim'] / b['sim']:.2f}x")
+    # a shared machine's speed changes within seconds: each round's own ratio, and their median
+    per_round = sorted(r["fmi"]["wall"] / r["bsk"]["wall"] for r in rounds)
+    print("orbatt FMUs / Basilisk whole-process wall per round: " + ", ".join(f"{x:.2f}" for x in per_round)
+          + f";  median {statistics.median(per_round):.2f}x")
     print("all rounds (Basilisk, FMUs, core) wall [s]: "
           + ", ".join(f"({r['bsk']['wall']:.2f}, {r['fmi']['wall']:.2f}, {r['core']['wall']:.2f})" for r in rounds))
     print(json.dumps({"bsk_wall_s": b["wall"], "bsk_sim_s": b["sim"], "fmi_wall_s": f["wall"], "fmi_sim_s": f["sim"],
