@@ -4,9 +4,11 @@ The same loop as ``benchmarks/bench_basilisk.py`` (its functions, loaded from th
 hub with three balanced wheels, mrpFeedback (controlLawType 1) → rwMotorTorque, RK4 at 0.5 s,
 against ``paper_attitude_only`` through the FMUs and on the core, σ_B/N and ω_B/N every 10 s.
 Basilisk is the optional extra ``pip install -e '.[peers]'``: without the package ``Basilisk``
-the module is skipped, and says so; an installed Basilisk that fails to import fails.
+the module is skipped, and says so (with ORBATT_REQUIRE_PEERS set, as in .ci/run's peers
+stage, it fails instead); an installed Basilisk that fails to import fails.
 """
 import importlib.util
+import os
 from pathlib import Path
 
 import pytest
@@ -14,8 +16,11 @@ import pytest
 pytestmark = pytest.mark.system
 
 if importlib.util.find_spec("Basilisk") is None:
-    pytest.skip("Basilisk (bsk) is not installed: pip install -e '.[peers]' -c constraints-test.txt",
-                allow_module_level=True)
+    if os.environ.get("ORBATT_REQUIRE_PEERS"):          # .ci/run's peers stage: it must run
+        pytest.fail("ORBATT_REQUIRE_PEERS is set but Basilisk (bsk) is not installed in this Python",
+                    pytrace=False)
+    pytest.skip("Basilisk (bsk) is not installed: pip install -e '.[peers]' -c constraints-test.txt "
+                "(CI runs this module in its own venv, .ci/run)", allow_module_level=True)
 
 ROOT = Path(__file__).resolve().parents[2]
 #: [s] long enough for the saturated start, the settling and the tail (61 samples)
