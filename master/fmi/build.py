@@ -15,11 +15,14 @@ see the C file). In a host with no Python in its process it finds a CPython >= 3
 its second choice is the Python that built the FMU, recorded here in
 ``resources/orbatt-python.txt`` (:func:`python_record`).
 """
+import compileall
 import hashlib
 import logging
 import os
+import shutil
 import sys
 import sysconfig
+import tempfile
 import zipfile
 from pathlib import Path
 
@@ -28,6 +31,7 @@ from orbatt_core.interfaces import MODELS as REGISTRY
 
 from ..errors import BuildError
 from .ccompiler import compile_shared
+from .fmu_docs import markdown, write_docs
 
 ROOT = Path(__file__).resolve().parents[2]
 SOURCES = ROOT / "fmu_sources"
@@ -36,7 +40,6 @@ FMU_DIR = ROOT / "fmus"
 
 def fmu_dir():
     """Where project models' FMUs are: ``ORBATT_FMU_DIR`` if set, else the project's ``fmus/``."""
-    import os
     return Path(os.environ.get("ORBATT_FMU_DIR", FMU_DIR))
 PROJECT_PACKAGES = ("orbatt_core", "orbatt_fmi")
 NATIVE_SOURCE = Path("native") / "lifecycle.c"      # under fmu_sources/
@@ -58,7 +61,6 @@ def _shipped(pkg, path):
 def _stage_packages(sources, tmp):
     """The project packages as pythonfmu project folders: ``orbatt_core`` copied into ``tmp``
     without its MASTER_ONLY modules (and without caches), ``orbatt_fmi`` as it is."""
-    import shutil
     out = []
     for pkg in PROJECT_PACKAGES:
         src = Path(sources) / pkg
@@ -110,8 +112,7 @@ def _compile_lifecycle(source):
 
     Raises BuildError (one line) when no C compiler is found or compilation fails.
     """
-    import tempfile
-    import fmpy
+    import fmpy                     # fmpy (heavy): loaded when a life-cycle library is compiled only
     code = Path(source).read_bytes()
     key = hashlib.sha256(code).hexdigest()
     if key in _compiled:
@@ -150,7 +151,7 @@ def _ship_lifecycle(fmu, model, library, extra=None):
 
 def source_hash(model, sources=SOURCES):
     """SHA-256 over the slave script and every project file shipped with it."""
-    import pythonfmu
+    import pythonfmu                # pythonfmu: loaded by the build and its hash only, not by a run
     h = hashlib.sha256(f"pythonfmu {pythonfmu.__version__}\n".encode())
     if _wraps_linux_binary():            # the build interpreter it records (resources/)
         h.update(python_record())
@@ -162,7 +163,7 @@ def source_hash(model, sources=SOURCES):
 
 def build_fmu(model, dest=FMU_DIR, sources=SOURCES, force=False):
     """Build ``dest/<model>.fmu``; return (path, built) with built False when up to date."""
-    from pythonfmu.builder import FmuBuilder
+    from pythonfmu.builder import FmuBuilder     # pythonfmu: loaded when an FMU is built only
 
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
@@ -175,8 +176,6 @@ def build_fmu(model, dest=FMU_DIR, sources=SOURCES, force=False):
     if not force and fmu.is_file() and stamp.is_file() and stamp.read_text().strip() == digest:
         return fmu, False
     logging.getLogger("pythonfmu").setLevel(logging.WARNING)
-    import tempfile
-    from .fmu_docs import markdown, write_docs
     # compiled first: a missing compiler leaves no half-built FMU behind
     lifecycle = _compile_lifecycle(Path(sources) / NATIVE_SOURCE) if _wraps_linux_binary() else None
     try:
@@ -208,7 +207,6 @@ def compile_bytecode():
     them again: about 30 s of the test suite here. Not writable: nothing is compiled, and
     imports compile in memory as before.
     """
-    import compileall
     ok = True
     for folder in (ROOT / "master", SOURCES):
         if folder.is_dir() and os.access(folder, os.W_OK):

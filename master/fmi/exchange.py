@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, Any, Callable, Optional, Sequence
 
 from ..errors import BuildError, OrbattError
 from . import monitor
+from .ccompiler import COMMON_FLAGS, compile_shared, find_compiler
 
 if TYPE_CHECKING:
     from .fmu import FMUInstance
@@ -86,7 +87,6 @@ def _private_dir(path: Path) -> None:
 
 
 def _key() -> str:
-    from .ccompiler import COMMON_FLAGS, find_compiler
     parts = [SOURCE.read_bytes(), " ".join(COMMON_FLAGS).encode(), str(find_compiler()).encode(),
              sys.platform.encode(), os.uname().machine.encode() if hasattr(os, "uname") else b""]
     return hashlib.sha256(b"\0".join(parts)).hexdigest()[:16]
@@ -109,7 +109,6 @@ def _open_checked(path: Path) -> Optional[int]:
 def _build(folder: Path, out: Path) -> None:
     """Compile into a fresh folder inside ``folder`` and rename over ``out`` (atomic: a concurrent
     build of the same file, or a link planted under that name, is replaced, never followed)."""
-    from .ccompiler import compile_shared
     with tempfile.TemporaryDirectory(prefix=".build-", dir=folder) as tmp:
         built = Path(tmp) / out.name
         compile_shared(SOURCE, built, "the master's exchange library")

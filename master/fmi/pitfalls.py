@@ -8,6 +8,8 @@ import re
 import subprocess
 import zipfile
 
+from orbatt_core.interfaces import MODELS
+
 from .fmu import read_description
 
 
@@ -119,7 +121,6 @@ def smoke_instantiate(fmu_path, python=None, timeout=120, env=None):
 def _python_needed(md):
     """What the host's Python must bring for this FMU: only the standard library for the
     project's models (the registry's), whatever its code imports for any other."""
-    from orbatt_core.interfaces import MODELS
     if md.modelName not in MODELS:
         return "what the FMU's code imports (e.g. numpy)"
     return "nothing but the standard library (no numpy needed)"

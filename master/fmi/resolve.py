@@ -7,6 +7,8 @@ a pinned model name is taken from ``fmus/`` as it is, never rebuilt.
 import hashlib
 from pathlib import Path
 
+from orbatt_core.interfaces import MODELS
+
 from . import build as build_mod
 from ..config.pinning import split_pin
 from ..config.scenario import DEFAULT_FMUS
@@ -50,7 +52,6 @@ def resolve_fmu(spec, base_dir=None, build=True, report=None):
             return path
         path = fmu_dir / f"{spec}.fmu"
         if not path.is_file():
-            from orbatt_core.interfaces import MODELS
             hint = "run `orbatt build`" if spec in MODELS else \
                 f"not a project model ({', '.join(MODELS)}) nor a path ending in .fmu"
             raise FMUError(f"no FMU for model '{spec}': {path} does not exist ({hint})")
