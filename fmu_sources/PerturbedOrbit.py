@@ -1,17 +1,12 @@
 """FMU slave `PerturbedOrbit` (role `orbit`): thin adapter over orbatt_core.perturbed."""
-from orbatt_core.interfaces import DESCRIPTIONS, PORTS
 from orbatt_core.kepler import semi_major_axis
 from orbatt_core.perturbed import accel_drag, accel_srp, check_settings, density, make_perturbations, propagate
-from orbatt_core.ranges import check_parameters
 from orbatt_fmi import PortSlave
 
 
 class PerturbedOrbit(PortSlave):
-    PORTS = PORTS["PerturbedOrbit"]
-    MODEL_DESCRIPTION = DESCRIPTIONS["PerturbedOrbit"]
-
     def setup(self):
-        check_parameters("PerturbedOrbit", self.PORTS, self.v)
+        self.check_parameters()
         ix, v = self.index, self.v
         self.p = make_perturbations(
             v[ix["mu"]], v[ix["j2"]], v[ix["r_eq"]], v[ix["rho_ref"]], v[ix["h_ref"]], v[ix["scale_height"]],

@@ -10,7 +10,7 @@ from typing import Collection, Mapping, Optional, Sequence
 
 from . import perturbed as _pert
 from .constants import J2_EARTH, MU_EARTH, PAPER_INERTIA, R_EARTH
-from .ranges import Range, non_negative, positive
+from .bounds import Range, non_negative, positive
 
 
 @dataclass(frozen=True)

@@ -5,16 +5,14 @@ The one place where a scenario's units (km, degrees) become the FMUs' (m, rad).
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import Any, Sequence
 
 from orbatt_core.frames import coe2rv
 from orbatt_core.interfaces import MODELS
 from orbatt_core.vec import Vec3, as_vec3
 
 from .pinning import split_pin
-
-if TYPE_CHECKING:
-    from .scenario import Scenario
+from .sections import DEFAULT_FMUS, EnvironmentConfig, Scenario
 
 D2R = math.pi / 180.0
 
@@ -47,14 +45,12 @@ UNPERTURBED_ORBIT_MODELS = tuple(m.name for m in MODELS.values()
 
 def orbit_model(sc: Scenario, instance: str) -> str:
     """The model name (or FMU path) the scenario gives an orbit instance, pin removed."""
-    from .scenario import DEFAULT_FMUS
     return split_pin(sc.fmus.get(instance) or DEFAULT_FMUS[instance])[0]
 
 
 def uses_perturbations(sc: Scenario, instance: str) -> bool:
     """True if the scenario asks for a perturbing force on the instance: a drag or SRP area
     of its body, or an ``[environment]`` other than the default."""
-    from .scenario import EnvironmentConfig
     body = sc.target if instance == "target" else sc.chaser
     return body.drag_area_m2 > 0.0 or body.srp_area_m2 > 0.0 or sc.environment != EnvironmentConfig()
 

@@ -11,13 +11,18 @@ On Linux the FMU's ``binaries/linux64/<Model>.so`` is then our life-cycle librar
 forwards the FMI calls to pythonfmu's export library, shipped unchanged next to it as
 ``libpythonfmu-export.so``, and releases the interpreter state at process exit before
 that library's static destructors run (pythonfmu 0.7's exit-time use-after-free;
-see the C file).
+see the C file). In a host with no Python in its process it finds a CPython >= 3.10 itself;
+its second choice is the Python that built the FMU, recorded here in
+``resources/orbatt-python.txt`` (:func:`python_record`).
 """
+import compileall
 import hashlib
 import logging
 import os
+import shutil
 import sys
 import sysconfig
+import tempfile
 import zipfile
 from pathlib import Path
 
@@ -26,6 +31,7 @@ from orbatt_core.interfaces import MODELS as REGISTRY
 
 from ..errors import BuildError
 from .ccompiler import compile_shared
+from .fmu_docs import markdown, write_docs
 
 ROOT = Path(__file__).resolve().parents[2]
 SOURCES = ROOT / "fmu_sources"
@@ -34,11 +40,12 @@ FMU_DIR = ROOT / "fmus"
 
 def fmu_dir():
     """Where project models' FMUs are: ``ORBATT_FMU_DIR`` if set, else the project's ``fmus/``."""
-    import os
     return Path(os.environ.get("ORBATT_FMU_DIR", FMU_DIR))
 PROJECT_PACKAGES = ("orbatt_core", "orbatt_fmi")
 NATIVE_SOURCE = Path("native") / "lifecycle.c"      # under fmu_sources/
 EXPORT_LIBRARY = "libpythonfmu-export.so"          # name lifecycle.c loads from its own folder
+#: the build interpreter's record lifecycle.c reads (BUILD_RECORD there), inside the FMU
+PYTHON_RECORD = "resources/orbatt-python.txt"
 _compiled: dict[str, bytes] = {}                   # {source SHA-256: library bytes}, per process
 
 #: Models built by `orbatt build`, in build order (the registry, orbatt_core.interfaces.MODELS).
@@ -54,7 +61,6 @@ def _shipped(pkg, path):
 def _stage_packages(sources, tmp):
     """The project packages as pythonfmu project folders: ``orbatt_core`` copied into ``tmp``
     without its MASTER_ONLY modules (and without caches), ``orbatt_fmi`` as it is."""
-    import shutil
     out = []
     for pkg in PROJECT_PACKAGES:
         src = Path(sources) / pkg
@@ -81,10 +87,24 @@ def _wraps_linux_binary():
     return sys.platform.startswith("linux")
 
 
-def _python_headers():
-    """The folder of this Python's Python.h (the life-cycle library's fast path), or None."""
-    include = Path(sysconfig.get_paths()["include"])
-    return include if (include / "Python.h").is_file() else None
+def python_record():
+    """Bytes of ``resources/orbatt-python.txt``: this Python's shared library and installation.
+
+    The FMU's binary (lifecycle.c) tries this library second when the host process has no
+    Python (after ``ORBATT_FMU_PYTHON``). Without a shared libpython (a build without
+    ``--enable-shared``) there is no ``library=`` line and the binary goes on to the system's.
+    """
+    v = sysconfig.get_config_var
+    soname = v("INSTSONAME") or v("LDLIBRARY") or ""
+    library = Path(v("LIBDIR") or "", soname)
+    lines = ["# The CPython that built this FMU (orbatt build). The FMU's binary tries it second when",
+             "# the host process has no Python (docs/other_tools.md: ORBATT_FMU_PYTHON, this, the",
+             "# system's libpython3.X.so.1.0, the python3 on PATH).",
+             f"version={sys.version_info[0]}.{sys.version_info[1]}",
+             f"home={sys.base_prefix}"]
+    if v("Py_ENABLE_SHARED") and ".so" in soname and library.is_file():
+        lines.append(f"library={library}")
+    return ("\n".join(lines) + "\n").encode()
 
 
 def _compile_lifecycle(source):
@@ -92,22 +112,14 @@ def _compile_lifecycle(source):
 
     Raises BuildError (one line) when no C compiler is found or compilation fails.
     """
-    import tempfile
-    import fmpy
+    import fmpy                     # fmpy (heavy): loaded when a life-cycle library is compiled only
     code = Path(source).read_bytes()
     key = hashlib.sha256(code).hexdigest()
     if key in _compiled:
         return _compiled[key]
     headers = Path(fmpy.__file__).parent / "c-code"         # FMI 2.0 headers shipped with fmpy
+    # no Python header: the binary takes the Python C API by dlsym (no link-time Python symbol)
     flags = [f"-I{headers}", "-Wl,-z,nodelete"]
-    python_h = _python_headers()
-    if python_h:
-        flags.append(f"-I{python_h}")                        # the fast path (stable ABI, 3.10+)
-    else:
-        flags.append("-DORBATT_NO_FAST_PATH")                # no Python headers: forward every call
-        logging.getLogger(__name__).warning(
-            "no Python.h in %s (Debian: apt-get install python3-dev): the FMUs' binary forwards "
-            "every call to pythonfmu (about 1 us more per FMI call)", sysconfig.get_paths()["include"])
     with tempfile.TemporaryDirectory(prefix="orbatt_native_") as tmp:
         out = Path(tmp) / "lifecycle.so"
         compile_shared(Path(source), out, "the FMUs' native life-cycle library, built by orbatt build",
@@ -139,10 +151,10 @@ def _ship_lifecycle(fmu, model, library, extra=None):
 
 def source_hash(model, sources=SOURCES):
     """SHA-256 over the slave script and every project file shipped with it."""
-    import pythonfmu
+    import pythonfmu                # pythonfmu: loaded by the build and its hash only, not by a run
     h = hashlib.sha256(f"pythonfmu {pythonfmu.__version__}\n".encode())
-    if _wraps_linux_binary():            # with or without the fast path (Python.h found or not)
-        h.update(b"fast path\n" if _python_headers() else b"no fast path\n")
+    if _wraps_linux_binary():            # the build interpreter it records (resources/)
+        h.update(python_record())
     for f in _inputs(model, sources):
         h.update(f.name.encode())
         h.update(f.read_bytes())
@@ -151,7 +163,7 @@ def source_hash(model, sources=SOURCES):
 
 def build_fmu(model, dest=FMU_DIR, sources=SOURCES, force=False):
     """Build ``dest/<model>.fmu``; return (path, built) with built False when up to date."""
-    from pythonfmu.builder import FmuBuilder
+    from pythonfmu.builder import FmuBuilder     # pythonfmu: loaded when an FMU is built only
 
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
@@ -164,8 +176,6 @@ def build_fmu(model, dest=FMU_DIR, sources=SOURCES, force=False):
     if not force and fmu.is_file() and stamp.is_file() and stamp.read_text().strip() == digest:
         return fmu, False
     logging.getLogger("pythonfmu").setLevel(logging.WARNING)
-    import tempfile
-    from .fmu_docs import markdown, write_docs
     # compiled first: a missing compiler leaves no half-built FMU behind
     lifecycle = _compile_lifecycle(Path(sources) / NATIVE_SOURCE) if _wraps_linux_binary() else None
     try:
@@ -175,7 +185,7 @@ def build_fmu(model, dest=FMU_DIR, sources=SOURCES, force=False):
             out = FmuBuilder.build_FMU(script, dest=fmu, documentation_folder=doc,
                                        project_files=_stage_packages(sources, pkgs))
         if lifecycle is not None:
-            _ship_lifecycle(Path(out), model, lifecycle)
+            _ship_lifecycle(Path(out), model, lifecycle, {PYTHON_RECORD: python_record()})
         docs_dir = ROOT / "docs" / "fmus"
         if docs_dir.parent.is_dir():
             docs_dir.mkdir(exist_ok=True)
@@ -197,7 +207,6 @@ def compile_bytecode():
     them again: about 30 s of the test suite here. Not writable: nothing is compiled, and
     imports compile in memory as before.
     """
-    import compileall
     ok = True
     for folder in (ROOT / "master", SOURCES):
         if folder.is_dir() and os.access(folder, os.W_OK):

@@ -8,7 +8,7 @@ import pytest
 
 from master.config.parameters import role_parameters
 from master.config.scenario import load_scenario
-from master.errors import OrbattError, ScenarioError
+from master.errors import ScenarioError
 
 pytestmark = pytest.mark.core
 
@@ -49,8 +49,16 @@ def test_zero_sun_direction_is_refused():
         load_scenario(DRAG, ["environment.sun_direction=[0.0, 0.0, 0.0]"])
 
 
-def test_core_back_end_refuses_a_model_it_has_no_core_for():
-    """paper_coupled_pd's MRPFeedbackController has no core counterpart: refused, never replaced."""
-    from master.engine.core_system import CoreSystem
-    with pytest.raises(OrbattError, match="fmus.controller = 'MRPFeedbackController'.*--backend fmi"):
-        CoreSystem(load_scenario(ROOT / "scenarios" / "paper_coupled_pd.toml"))
+def test_core_back_end_runs_each_orbit_instance_s_own_model():
+    """paper_coupled_drag's orbits run PerturbedOrbit's core model (never replaced by Kepler's),
+    paper_coupled_pd's controller MRPFeedbackController's; an FMU file, which has no core model,
+    is refused (tests/system/test_core_backend.py)."""
+    from master.engine.core_system import CowellJ2Core, CoreSystem, MRPFeedbackCore, PerturbedCore
+    drag = CoreSystem(load_scenario(DRAG))
+    assert {i: type(drag.models[i]) for i in ("target", "chaser")} == {"target": PerturbedCore,
+                                                                        "chaser": PerturbedCore}
+    assert drag.fmu_info["chaser"] == {"backend": "core", "model": "PerturbedOrbit"}
+    pd = CoreSystem(load_scenario(ROOT / "scenarios" / "paper_coupled_pd.toml"))
+    assert type(pd.models["controller"]) is MRPFeedbackCore
+    j2 = CoreSystem(load_scenario(ROOT / "scenarios" / "paper_coupled_j2.toml"))
+    assert type(j2.models["chaser"]) is CowellJ2Core
