@@ -119,3 +119,35 @@ def rv2coe(r: VecLike, v: VecLike, mu: float) -> Elements:
         argp = 0.0
         nu = plane_angle(node, r)
     return Elements(a, e, i, raan, argp, nu)
+
+
+def mean_from_true(nu: float, e: float) -> float:
+    """[rad] mean anomaly M of the true anomaly ``nu`` [rad] on an ellipse of eccentricity ``e``.
+
+    Through the eccentric anomaly: tan(E/2) = √((1 − e)/(1 + e)) tan(ν/2), then
+    Kepler's equation M = E − e sin E (Vallado, algorithm 5, ν → E, and eq. 2-4).
+    The result is in (−π, π] plus the whole revolutions of ``nu``.
+    """
+    turns = nu - wrap_pi(nu)
+    nu_w = nu - turns
+    big_e = 2.0 * math.atan2(math.sqrt(1.0 - e) * math.sin(0.5 * nu_w), math.sqrt(1.0 + e) * math.cos(0.5 * nu_w))
+    return big_e - e * math.sin(big_e) + turns
+
+
+def true_from_mean(m: float, e: float) -> float:
+    """[rad] true anomaly ν of the mean anomaly ``m`` [rad] (eccentricity ``e`` < 1).
+
+    Kepler's equation M = E − e sin E solved by Newton's method from E₀ = M + e sin M
+    (Vallado, algorithm 2), to |ΔE| ≤ 1e-15 rad, then
+    tan(ν/2) = √((1 + e)/(1 − e)) tan(E/2). Whole revolutions of ``m`` are kept.
+    """
+    turns = m - wrap_pi(m)
+    m_w = m - turns
+    big_e = m_w + e * math.sin(m_w) if e < 0.8 else math.pi * math.copysign(1.0, m_w)
+    for _ in range(60):
+        step = (big_e - e * math.sin(big_e) - m_w) / (1.0 - e * math.cos(big_e))
+        big_e -= step
+        if abs(step) <= 1e-15:
+            break
+    nu = 2.0 * math.atan2(math.sqrt(1.0 + e) * math.sin(0.5 * big_e), math.sqrt(1.0 - e) * math.cos(0.5 * big_e))
+    return nu + turns

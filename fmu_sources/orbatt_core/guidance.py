@@ -17,7 +17,7 @@ Standard library only (the guidance FMU imports this module): vectors are tuples
 import math
 from typing import NamedTuple, Optional, Sequence
 
-from .elements import Elements, rv2coe, wrap_pi
+from .elements import Elements, mean_from_true, rv2coe, true_from_mean, wrap_pi
 from .errors import GuidanceSingularityError
 from .vec import Mat3, Vec3, VecLike, cross, norm
 
@@ -140,7 +140,8 @@ def auto_gains(el_des: Elements, mu: float, t_thrust: float, k_n: float) -> Gain
     return Gains(k_a, k_e, k_i, k_raan, k_argp, k_n)
 
 
-def desired_elements(el_target: Elements, offsets: Sequence[float]) -> tuple[Elements, float]:
+def desired_elements(el_target: Elements, offsets: Sequence[float],
+                     mean_phase: bool = False) -> tuple[Elements, float]:
     """Desired chaser elements: target elements plus formation offsets.
 
     Parameters
@@ -149,15 +150,26 @@ def desired_elements(el_target: Elements, offsets: Sequence[float]) -> tuple[Ele
     offsets : sequence of 6 float
         (offset_a [m], offset_e, offset_i, offset_raan, offset_argp,
         offset_theta [rad]); all zero for a rendezvous.
+    mean_phase : bool
+        False (SPEC §2.2): offset_theta is held on the true argument of
+        latitude, θ* = θ_target + offset_theta. True: it is held on the *mean*
+        argument of latitude u = M + ω, u* = u_target + offset_theta, so that
+        constant offsets describe a force-free orbit when offset_a = 0 (both
+        orbits then keep their mean-anomaly difference; the ROE slots of
+        :mod:`orbatt_core.formation`).
 
     Returns
     -------
     tuple
-        (Elements of the desired orbit with ν chosen so that its argument of
-        latitude is θ_target + offset_theta, desired θ [rad]).
+        (Elements of the desired orbit, desired argument of latitude θ* [rad]).
     """
     da, de, di, dO, dw, dth = offsets
     argp = el_target.argp + dw
+    if mean_phase:
+        e_d = el_target.e + de
+        m_d = mean_from_true(el_target.nu, el_target.e) + dth - dw   # u* − ω* = u_t + δu − ω*
+        nu_d = true_from_mean(m_d, e_d)
+        return Elements(el_target.a + da, e_d, el_target.i + di, el_target.raan + dO, argp, nu_d), argp + nu_d
     theta = el_target.theta + dth
     el = Elements(el_target.a + da, el_target.e + de, el_target.i + di,
                   el_target.raan + dO, argp, theta - argp)
@@ -205,7 +217,8 @@ class GuidanceOutput(NamedTuple):
 
 def naasz_hall(chaser_r: VecLike, chaser_v: VecLike, target_r: VecLike, target_v: VecLike, mu: float,
                gains: Optional[Gains] = None, *, t_thrust: Optional[float] = None, k_n: float = 0.0,
-               offsets: Sequence[float] = (0.0,) * 6, accel_max: float = 0.0) -> GuidanceOutput:
+               offsets: Sequence[float] = (0.0,) * 6, accel_max: float = 0.0,
+               mean_phase: bool = False) -> GuidanceOutput:
     """Naasz–Hall guidance law with mean-motion control (paper eqs. 2–13).
 
     Parameters
@@ -225,6 +238,8 @@ def naasz_hall(chaser_r: VecLike, chaser_v: VecLike, target_r: VecLike, target_v
         Formation offsets, see :func:`desired_elements`.
     accel_max : float
         [m/s²] limit on |u|; 0 means unlimited. The direction is kept.
+    mean_phase : bool
+        How offset_theta is held, see :func:`desired_elements`.
 
     Returns
     -------
@@ -232,7 +247,7 @@ def naasz_hall(chaser_r: VecLike, chaser_v: VecLike, target_r: VecLike, target_v
     """
     el_c = rv2coe(chaser_r, chaser_v, mu)
     el_t = rv2coe(target_r, target_v, mu)
-    el_d, theta_d = desired_elements(el_t, offsets)
+    el_d, theta_d = desired_elements(el_t, offsets, mean_phase)
     check_validity(el_c, "chaser")
     check_validity(el_d, "desired")
     if gains is None:

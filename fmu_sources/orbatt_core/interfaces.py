@@ -117,6 +117,9 @@ NAASZ_HALL_GUIDANCE = (
     + scalar("err_raan", "output", "rad", "chaser minus desired RAAN, wrapped to (-pi, pi]")
     + scalar("err_argp", "output", "rad", "chaser minus desired argument of periapsis, wrapped to (-pi, pi]")
     + scalar("err_theta", "output", "rad", "chaser minus desired argument of latitude, wrapped to (-pi, pi]")
+    + scalar("offset_mean_phase", "parameter", "", "true: offset_theta is held on the mean argument of latitude "
+             "M + argp (constant offsets are then a free relative orbit); false: on the true one (SPEC 2.2)",
+             False, "Boolean")
 )
 
 _OMEGA0 = (0.0, 0.0, 0.0)

@@ -11,7 +11,8 @@ ordinary tables (``[run]``, ``[target]``, ``[chaser]``, ``[spacecraft]``,
     name = "lead"                                   # default chaser<k>; names results/<name>/
     chaser = { along_track_lead_km = 2.5 }          # its initial differences
     slot = { along_m = 300.0 }                      # its slot in the target's RSW frame, or
-    guidance = { offset_theta_deg = 0.0025 }        #   element offsets (not both)
+    slot = { a_dlambda_m = 300.0, a_dex_m = 50.0 }  #   as relative orbital elements, or
+    guidance = { offset_theta_deg = 0.0025 }        #   element offsets (one of the three)
     spacecraft = { mass_kg = 120.0 }
     attitude = { sigma0 = [0.1, 0.0, 0.0] }
     controller = { k1_N_m = 1.5 }
@@ -19,10 +20,15 @@ ordinary tables (``[run]``, ``[target]``, ``[chaser]``, ``[spacecraft]``,
     parameters = { attitude = { max_substep = 0.25 } }
 
 ``[run]`` and ``[target]`` are shared and cannot be overridden per chaser.
-A ``slot`` table (keys of :class:`orbatt_core.formation.RSWSlot`: radial_m,
-along_m, cross_m, cross_phase_deg) is converted to the guidance's offsets by
-:func:`orbatt_core.formation.rsw_slot_offsets` (first order; see there for
-its validity). :func:`master.config.mission.mission_from_table` checks each
+A ``slot`` table is a free relative orbit (:mod:`orbatt_core.formation`), given
+either with the keys of :class:`orbatt_core.formation.RSWSlot` (radial_m,
+along_m, cross_m, cross_phase_deg: the relative orbit through that point,
+:func:`orbatt_core.formation.rsw_slot_roe`, exact) or with those of
+:class:`orbatt_core.formation.ROE` (D'Amico's relative orbital elements times
+a, in m: a_da_m, a_dlambda_m, a_dex_m, a_dey_m, a_dix_m, a_diy_m), not both.
+Either becomes the guidance's constant offsets
+(:func:`orbatt_core.formation.roe_offsets`) with ``offset_mean_phase = true``.
+:func:`master.config.mission.mission_from_table` checks each
 chaser's merged table (:func:`chaser_table`) with
 :func:`master.config.scenario.from_table` exactly like a single scenario, so
 errors name the file, the chaser and the field. ``--set section.key=value``
@@ -38,7 +44,8 @@ import math
 import re
 from typing import Any, Sequence
 
-from orbatt_core.formation import RSWSlot, check_slot_validity, rsw_slot_offsets
+from orbatt_core.elements import Elements
+from orbatt_core.formation import ROE, RSWSlot, check_slot_validity, roe_offsets, rsw_slot_roe
 
 from ..errors import ScenarioError
 from .scenario import parse_override
@@ -108,7 +115,7 @@ def chaser_table(raw: dict[str, Any], entry: dict[str, Any], base: Scenario, whe
             else:
                 node[key] = copy.deepcopy(value)
     if "slot" in entry:
-        given = [k for k in OFFSET_KEYS if k in entry.get("guidance", {})]
+        given = [k for k in OFFSET_KEYS + ("offset_mean_phase",) if k in entry.get("guidance", {})]
         if given:
             raise ScenarioError(f"{where}: give the slot either as slot = {{...}} or as guidance "
                                 f"offsets, not both (guidance.{given[0]})")
@@ -116,29 +123,44 @@ def chaser_table(raw: dict[str, Any], entry: dict[str, Any], base: Scenario, whe
     return out
 
 
-def _slot_offsets(table: Any, base: Scenario, where: str) -> dict[str, float]:
-    """Scenario guidance offsets (m, -, deg) for an RSW slot table."""
+def _slot_offsets(table: Any, base: Scenario, where: str) -> dict[str, Any]:
+    """Scenario guidance offsets (m, -, deg) and ``offset_mean_phase`` for a slot table (RSW or ROE)."""
+    fields = RSWSlot._fields + ROE._fields
     if not isinstance(table, dict):
-        raise ScenarioError(f"{where}: slot: expected a table of {', '.join(RSWSlot._fields)}")
-    unknown = sorted(set(table) - set(RSWSlot._fields))
+        raise ScenarioError(f"{where}: slot: expected a table of {', '.join(RSWSlot._fields)} "
+                            f"or of {', '.join(ROE._fields)}")
+    unknown = sorted(set(table) - set(fields))
     if unknown:
         raise ScenarioError(f"{where}: slot: unknown key(s) {', '.join(unknown)} "
-                            f"(known: {', '.join(RSWSlot._fields)})")
+                            f"(known: {', '.join(RSWSlot._fields)}; or {', '.join(ROE._fields)})")
+    rsw_keys, roe_keys = [k for k in table if k in RSWSlot._fields], [k for k in table if k in ROE._fields]
+    if rsw_keys and roe_keys:
+        raise ScenarioError(f"{where}: slot: give RSW offsets or relative orbital elements, not both "
+                            f"(slot.{rsw_keys[0]} and slot.{roe_keys[0]})")
     values: dict[str, float] = {}
     for key, value in table.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise ScenarioError(f"{where}: slot.{key}: expected a finite number, got {value!r}")
         values[key] = float(value)
     t = base.target
-    slot = RSWSlot(**values)
+    el_t = Elements(t.a_km * 1e3, t.e, math.radians(t.i_deg), math.radians(t.raan_deg),
+                    math.radians(t.argp_deg), math.radians(t.nu_deg))
     try:
-        check_slot_validity(slot, t.a_km * 1e3)
+        if roe_keys:
+            roe = ROE(**values)
+            check_slot_validity(RSWSlot(roe.a_da_m, math.hypot(roe.a_dlambda_m, 2.0 * math.hypot(roe.a_dex_m, roe.a_dey_m)),
+                                        math.hypot(roe.a_dix_m, roe.a_diy_m)), t.a_km * 1e3)
+        else:
+            slot = RSWSlot(**values)
+            check_slot_validity(slot, t.a_km * 1e3)
     except ValueError as exc:                       # names the field: slot.<field> = value
         raise ScenarioError(f"{where}: slot.{exc} (target.a_km = {t.a_km:g}; orbatt_core/formation.py "
                             f"says why)") from None
     try:
-        offsets = rsw_slot_offsets(slot, t.a_km * 1e3, math.radians(t.i_deg))
+        offsets = roe_offsets(roe if roe_keys else rsw_slot_roe(slot, el_t), el_t)
     except ValueError as exc:
         raise ScenarioError(f"{where}: slot: {exc}") from None
     scale = (1.0, 1.0, 180.0 / math.pi, 180.0 / math.pi, 180.0 / math.pi, 180.0 / math.pi)
-    return {k: x * s for k, x, s in zip(OFFSET_KEYS, offsets, scale)}
+    out: dict[str, Any] = {k: x * s for k, x, s in zip(OFFSET_KEYS, offsets, scale)}
+    out["offset_mean_phase"] = True
+    return out

@@ -49,7 +49,7 @@ def role_parameters(sc: Scenario, instance: str) -> dict[str, Any]:
                 "k_raan": g.k_raan, "k_argp": g.k_argp, "accel_max": g.accel_max_m_s2,
                 "offset_a": g.offset_a_m, "offset_e": g.offset_e, "offset_i": g.offset_i_deg * D2R,
                 "offset_raan": g.offset_raan_deg * D2R, "offset_argp": g.offset_argp_deg * D2R,
-                "offset_theta": g.offset_theta_deg * D2R}
+                "offset_theta": g.offset_theta_deg * D2R, "offset_mean_phase": g.offset_mean_phase}
     if instance == "gate":
         sp, g = sc.spacecraft, sc.guidance
         return {**_vec("thruster_axis", sp.thruster_axis_body), "pointing_limit": sp.pointing_limit_deg * D2R,

@@ -109,6 +109,7 @@ class GuidanceConfig:
     offset_raan_deg: float = quantity(0.0, "deg")
     offset_argp_deg: float = quantity(0.0, "deg")
     offset_theta_deg: float = quantity(0.0, "deg")
+    offset_mean_phase: bool = False     # true: offset_theta on the mean argument of latitude (free slots)
 
 
 _I_PAPER = PAPER_INERTIA

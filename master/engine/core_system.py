@@ -138,13 +138,15 @@ class NaaszHallCore:
         self.mu, self.t_thrust = float(v["mu"]), float(v["t_thrust"])
         self.k_n, self.accel_max = float(v["k_n"]), float(v["accel_max"])
         self.offsets = tuple(float(v[n]) for n in OFFSET_NAMES)
+        self.mean_phase = bool(v["offset_mean_phase"])
         self.gains = None if v["auto_gains"] else Gains(
             float(v["k_a"]), float(v["k_e"]), float(v["k_i"]), float(v["k_raan"]), float(v["k_argp"]), self.k_n)
 
     def command(self, chaser: RV, target: RV) -> Vec3:
         """[m/s², N] the commanded thrust acceleration for the chaser and target (r [m], v [m/s])."""
         out = naasz_hall(chaser[0], chaser[1], target[0], target[1], self.mu, self.gains, t_thrust=self.t_thrust,
-                         k_n=self.k_n, offsets=self.offsets, accel_max=self.accel_max)
+                         k_n=self.k_n, offsets=self.offsets, accel_max=self.accel_max,
+                         mean_phase=self.mean_phase)
         return out.accel_n
 
 

@@ -393,12 +393,12 @@ def _finish(top: OutputFolder, folders: dict[str, OutputFolder], mission: Missio
 
 def _recorder(sc: Scenario, system: System, folder: OutputFolder) -> Recorder:
     """The run's Recorder (results.csv, events.csv); the slot offsets from the guidance parameters."""
-    offsets = (0.0,) * 6
+    offsets, mean_phase = (0.0,) * 6, False
     if system.orbits is not None:
         g = role_parameters(sc, "guidance")
-        offsets = tuple(g[k] for k in OFFSET_NAMES)
+        offsets, mean_phase = tuple(g[k] for k in OFFSET_NAMES), bool(g["offset_mean_phase"])
     return Recorder(folder.path, system.orbits is not None, system.attitude is not None, sc.spacecraft.mass_kg,
-                    offsets=offsets, folder=folder)
+                    offsets=offsets, folder=folder, mean_phase=mean_phase)
 
 
 def _close_manifest(manifest: dict[str, Any], sc: Scenario, rec: Optional[Recorder], outcome: Optional[Outcome],

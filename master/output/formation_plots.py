@@ -64,7 +64,7 @@ def slot_path(scenario: dict[str, Any], n: int = 90) -> np.ndarray:
     out: list[np.ndarray] = []
     for k in range(n):
         rt, vt = kepler_propagate(r0, v0, k * period / n, mu) if k else (r0, v0)
-        el_d, _ = desired_elements(rv2coe(rt, vt, mu), offsets)
+        el_d, _ = desired_elements(rv2coe(rt, vt, mu), offsets, bool(g.get("offset_mean_phase", False)))
         rd, _ = coe2rv(el_d, mu)
         out.append(rsw_basis(rt, vt) @ (np.asarray(rd) - np.asarray(rt)))
     return np.array(out)

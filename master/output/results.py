@@ -150,15 +150,19 @@ class Convergence:
                 "final_rel_pos_m": self.final_rel_pos_m}
 
 
-def slot_position_rsw(r_target: VecLike, v_target: VecLike, mu: float, offsets: Sequence[float]) -> np.ndarray:
+def slot_position_rsw(r_target: VecLike, v_target: VecLike, mu: float, offsets: Sequence[float],
+                      mean_phase: bool = False) -> np.ndarray:
     """[m] the formation slot relative to the target, in the target's O frame (radial, along, cross).
 
     The slot is where the desired elements (target elements + the guidance's
-    offsets, SPEC §2.2) put the chaser now; zero for a rendezvous.
+    offsets, SPEC §2.2, held on the mean argument of latitude when ``mean_phase``)
+    put the chaser now; zero for a rendezvous. For a slot of relative orbital
+    elements (:mod:`orbatt_core.formation`) that is the moving point of the free
+    relative orbit.
     """
     if not any(offsets):
         return np.zeros(3)
-    el_d, _ = desired_elements(rv2coe(r_target, v_target, mu), offsets)
+    el_d, _ = desired_elements(rv2coe(r_target, v_target, mu), offsets, mean_phase)
     r_slot, _ = coe2rv(el_d, mu)
     return relative_position_rsw(r_slot, r_target, v_target)
 
@@ -178,6 +182,8 @@ class Recorder:
         Rows between flushes of the files.
     offsets : sequence of 6 float
         The guidance's formation offsets (see :func:`slot_position_rsw`).
+    mean_phase : bool
+        The guidance's ``offset_mean_phase`` (see :func:`slot_position_rsw`).
     converged_below_m : float
         [m] threshold of :attr:`convergence`.
     folder : OutputFolder, optional
@@ -197,13 +203,15 @@ class Recorder:
 
     def __init__(self, out_dir: Union[str, Path], has_orbits: bool, has_attitude: bool, mass_kg: float = 1.0,
                  flush_every: int = 200, offsets: Sequence[float] = (0.0,) * 6,
-                 converged_below_m: float = CONVERGED_M, folder: Optional[OutputFolder] = None) -> None:
+                 converged_below_m: float = CONVERGED_M, folder: Optional[OutputFolder] = None,
+                 mean_phase: bool = False) -> None:
         self.dir = Path(out_dir)
         if folder is None:
             self.dir.mkdir(parents=True, exist_ok=True)
         self.has_orbits, self.has_attitude = has_orbits, has_attitude
         self.mass = mass_kg
         self.offsets = tuple(offsets)
+        self.mean_phase = mean_phase
         self.columns = ["time"] + (ORBIT_COLUMNS if has_orbits else []) \
             + (ATTITUDE_COLUMNS if has_attitude else []) \
             + (["pointing_error_deg"] if has_orbits and has_attitude else [])
@@ -269,7 +277,7 @@ class Recorder:
         (rc, vc), (rt, vt) = orbits.chaser_rv, orbits.target_rv
         mu = orbits.mu
         rel = relative_position_rsw(rc, rt, vt)
-        slot_err = float(np.linalg.norm(rel - slot_position_rsw(rt, vt, mu, self.offsets)))
+        slot_err = float(np.linalg.norm(rel - slot_position_rsw(rt, vt, mu, self.offsets, self.mean_phase)))
         acc = np.asarray(thrust_accel, float)
         an = float(np.linalg.norm(acc))
         d = rsw_basis(rt, vt) @ acc / an if an > 0.0 else np.zeros(3)

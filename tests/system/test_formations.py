@@ -18,7 +18,8 @@ from master.config.scenario import load_scenario
 from master.engine.timeline import MissionSystem
 from master.engine.run import run_scenario
 from master.errors import FMUError, ScenarioError
-from orbatt_core.formation import RSWSlot, rsw_slot_offsets
+from orbatt_core.elements import Elements
+from orbatt_core.formation import RSWSlot, roe_offsets, rsw_slot_roe
 from formation_cases import TWO_CHASERS
 
 pytestmark = pytest.mark.system
@@ -57,7 +58,9 @@ parameters = { attitude = { max_substep = 0.25 } }
     assert b.chaser.along_track_lead_km == 1.0 and b.spacecraft.mass_kg == 120.0
     assert b.run.orbits == 2.0 and b.controller.k1_N_m == 1.5        # --set reaches every chaser
     assert b.parameters == {"attitude": {"max_substep": 0.25}}
-    want = rsw_slot_offsets(RSWSlot(0.0, 200.0, 100.0), 6823e3, math.radians(28.0))
+    el_t = Elements(6823e3, 0.01, math.radians(28.0), math.radians(135.0), math.radians(90.0), 0.0)
+    want = roe_offsets(rsw_slot_roe(RSWSlot(0.0, 200.0, 100.0), el_t), el_t)
+    assert b.guidance.offset_mean_phase and not a.guidance.offset_mean_phase
     got = (b.guidance.offset_a_m, b.guidance.offset_e, math.radians(b.guidance.offset_i_deg),
            math.radians(b.guidance.offset_raan_deg), math.radians(b.guidance.offset_argp_deg),
            math.radians(b.guidance.offset_theta_deg))
@@ -155,7 +158,9 @@ def _slot_errors(folder):
 
 
 def test_train4_converges_and_holds(tmp_path):
-    """scenarios/formation_train4.toml meets its stated criterion (10 m, converged by orbit 8)."""
+    """scenarios/formation_train4.toml meets its stated criteria: converged (10 m) by orbit 8, every
+    chaser within 2 m of its slot over the last orbit (issue 22; 6.2 m with the first-order slots)
+    and ΔV no more than with them (0.2933, 0.1467, 0.1580, 0.3160 m/s)."""
     m = run_scenario(SCEN / "formation_train4.toml", tmp_path / "t4", progress=False, plot=False)
     assert m["finished"] and len(m["chasers"]) == 4
     f = load_mission(SCEN / "formation_train4.toml")
@@ -167,6 +172,9 @@ def test_train4_converges_and_holds(tmp_path):
         held = [e for t, e, _ in rows if t >= s["convergence_time_s"]]
         assert max(held) < 10.0 and len(held) > 100
         assert math.copysign(1.0, rows[-1][2]) == math.copysign(1.0, sc.guidance.offset_theta_deg)
+        last = [e for t, e, _ in rows if t > rows[-1][0] - 2 * math.pi * math.sqrt((sc.target.a_km * 1e3) ** 3 / sc.target.mu_m3_s2)]
+        assert max(last) <= 2.0 and len(last) > 500, (name, max(last))
+        assert s["delta_v_m_s"] <= {"aft2": 0.2933, "aft1": 0.1467, "fwd1": 0.1580, "fwd2": 0.3160}[name], (name, s)
     assert m["summary"]["all_converged"]
 
 
