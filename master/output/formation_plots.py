@@ -12,7 +12,11 @@ each chaser's own figures, :func:`plot_formation` the formation's:
 
 Slots are drawn as the path the slot itself follows over one target orbit
 (desired elements = target elements + the chaser's guidance offsets, SPEC §2.2,
-exactly as the recorder's ``slot_error_m``), with a marker at its mean.
+held on the mean argument of latitude for a relative-orbit slot, exactly as the
+recorder's ``slot_error_m``), in the chaser's colour, with an × where the slot
+is at the end of the run (the phase of a projected circular orbit shows). The
+slot error figure gives each chaser a colour, line style and marker, and a
+linear panel of the last orbit.
 """
 from __future__ import annotations
 
@@ -44,7 +48,7 @@ D2R = math.pi / 180.0
 FORMATION_FIGURES = ("formation_in_plane.png", "formation_cross_track.png", "formation_slot_error.png")
 
 
-def slot_path(scenario: dict[str, Any], n: int = 90) -> np.ndarray:
+def slot_path(scenario: dict[str, Any], n: int = 90, times: Optional[Sequence[float]] = None) -> np.ndarray:
     """[m] the slot of one chaser in the target's O frame over one target orbit, shape (n, 3).
 
     Parameters
@@ -53,6 +57,8 @@ def slot_path(scenario: dict[str, Any], n: int = 90) -> np.ndarray:
         The chaser's resolved scenario (its manifest's ``scenario``).
     n : int
         Number of points along the orbit.
+    times : sequence of float, optional
+        [s] the times (from the start, two-body target) to evaluate instead; shape (len(times), 3).
     """
     t, g = scenario["target"], scenario["guidance"]
     mu, a = t["mu_m3_s2"], t["a_km"] * 1e3
@@ -62,8 +68,8 @@ def slot_path(scenario: dict[str, Any], n: int = 90) -> np.ndarray:
     r0, v0 = coe2rv(el, mu)
     period = orbital_period(a, mu)
     out: list[np.ndarray] = []
-    for k in range(n):
-        rt, vt = kepler_propagate(r0, v0, k * period / n, mu) if k else (r0, v0)
+    for dt in (times if times is not None else [k * period / n for k in range(n)]):
+        rt, vt = kepler_propagate(r0, v0, dt, mu) if dt else (r0, v0)
         el_d, _ = desired_elements(rv2coe(rt, vt, mu), offsets, bool(g.get("offset_mean_phase", False)))
         rd, _ = coe2rv(el_d, mu)
         out.append(rsw_basis(rt, vt) @ (np.asarray(rd) - np.asarray(rt)))
@@ -83,24 +89,57 @@ def _chasers(out: Path) -> Iterator[Chaser]:
                          ("time", "rel_pos_radial_m", "rel_pos_along_m", "rel_pos_cross_m", "slot_error_m")}, sc
 
 
-def _view(plt: Any, chasers: Sequence[Chaser], ycol: str, ylabel: str, k_slot: int) -> Figure:
-    """Every chaser's path, start and slot, along-track against ``ycol`` (slot column ``k_slot``)."""
+#: Line styles and markers that tell the chasers apart where their lines overlay (with the colour C<j>).
+STYLES = ("-", "--", ":", "-.")
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "h")
+#: [-] largest ratio of the two axes' spans drawn at equal scale (beyond it each axis fits its motion).
+EQUAL_SCALE_RATIO = 4.0
+
+
+def _last_orbit(res: dict[str, np.ndarray], period: float) -> np.ndarray:
+    """Mask of the rows of the last target orbit."""
+    return res["time"] > res["time"][-1] - period
+
+
+def _view(plt: Any, chasers: Sequence[Chaser], ycol: str, ylabel: str, k_slot: int, period: float) -> Figure:
+    """Every chaser's path, start and slot, along-track against ``ycol`` (slot column ``k_slot``).
+
+    Each chaser has its colour; its slot (the path over one orbit, dashed, and an × at its mean,
+    labelled with the chaser's name) takes the same colour; the approach is thin, the last orbit
+    thick. The axes are at equal scale only when their spans differ by less than
+    :data:`EQUAL_SCALE_RATIO`; otherwise each fits the motion (a train's radial motion of ±20 m
+    is not drawn on the ±600 m of its along-track spread).
+    """
     fig, ax = plt.subplots(figsize=(8, 6.5))
+    xs, ys = [np.zeros(1)], [np.zeros(1)]
     for j, (name, res, sc) in enumerate(chasers):
-        colour = f"C{j % 10}"
-        ax.plot(res["rel_pos_along_m"], res[ycol], lw=0.6, color=colour, alpha=0.8, label=name)
-        ax.plot(res["rel_pos_along_m"][:1], res[ycol][:1], "o", ms=4, color=colour, mfc="none")
+        colour, marker = f"C{j % 10}", MARKERS[j % len(MARKERS)]
+        x, y = res["rel_pos_along_m"], res[ycol]
+        last = _last_orbit(res, period)
+        ax.plot(x, y, lw=0.5, color=colour, alpha=0.45)
+        ax.plot(x[last], y[last], lw=1.6, color=colour, label=f"{name} (last orbit)")
+        ax.plot(x[:1], y[:1], marker, ms=6, color=colour, mfc="none", mew=1.2)
         path = slot_path(sc)
-        ax.plot(path[:, 1], path[:, k_slot], "k--", lw=0.8)
-        ax.plot(path[:, 1].mean(), path[:, k_slot].mean(), "x", color="k", ms=9, mew=2)
+        ax.plot(path[:, 1], path[:, k_slot], "--", color=colour, lw=0.9)
+        end = slot_path(sc, times=[float(res["time"][-1])])[0]
+        mx, my = end[1], end[k_slot]
+        ax.plot(mx, my, "x", color=colour, ms=10, mew=2.2)
+        ax.plot(x[-1:], y[-1:], marker, ms=4, color=colour)
+        ax.annotate(name, (mx, my), xytext=(5, 6), textcoords="offset points", fontsize=8, color=colour)
+        xs += [x, path[:, 1]]
+        ys += [y, path[:, k_slot]]
     ax.plot(0.0, 0.0, "k*", ms=12, label="target")
-    ax.plot([], [], "k--", lw=0.8, label="slot over one orbit (× its mean)")
-    ax.plot([], [], "o", color="gray", mfc="none", label="start")
+    ax.plot([], [], "--", color="gray", lw=0.9, label="slot over one orbit, chaser's colour")
+    ax.plot([], [], "x", color="gray", ms=8, mew=2, label="slot at the end (● chaser at the end)")
+    ax.plot([], [], "o", color="gray", mfc="none", label="start (chaser's marker)")
     ax.set_xlabel("along-track [m]")
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_aspect("equal", adjustable="datalim")
+    span_x = float(np.ptp(np.concatenate(xs)))
+    span_y = float(np.ptp(np.concatenate(ys)))
+    if max(span_x, span_y) <= EQUAL_SCALE_RATIO * max(min(span_x, span_y), 1e-9):
+        ax.set_aspect("equal", adjustable="datalim")
     return fig
 
 
@@ -137,22 +176,31 @@ def plot_formation(out_dir: Union[str, Path], dest: Union[None, str, Path] = Non
         plt.close(fig)
         paths.append(p)
 
-    save(_view(plt, chasers, "rel_pos_radial_m", "radial [m]", 0), FORMATION_FIGURES[0],
-         "Formation in the target's orbital plane (O frame)")
-    save(_view(plt, chasers, "rel_pos_cross_m", "cross-track [m]", 2), FORMATION_FIGURES[1],
-         "Formation, cross-track view (O frame)")
     sc0 = chasers[0][2]["target"]
     period = orbital_period(sc0["a_km"] * 1e3, sc0["mu_m3_s2"])
-    fig, ax = plt.subplots(figsize=(9, 4.5))
+    save(_view(plt, chasers, "rel_pos_radial_m", "radial [m]", 0, period), FORMATION_FIGURES[0],
+         "Formation in the target's orbital plane (O frame)")
+    save(_view(plt, chasers, "rel_pos_cross_m", "cross-track [m]", 2, period), FORMATION_FIGURES[1],
+         "Formation, along-track / cross-track view (O frame)")
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.5), gridspec_kw={"width_ratios": (2, 1)})
     for j, (cname, res, _) in enumerate(chasers):
-        ax.semilogy(res["time"] / period, np.maximum(res["slot_error_m"], 1e-3), lw=0.8,
-                    color=f"C{j % 10}", label=cname)
+        style = dict(color=f"C{j % 10}", ls=STYLES[j % len(STYLES)], marker=MARKERS[j % len(MARKERS)],
+                     markevery=max(1, len(res["time"]) // 12), ms=4, mfc="none")
+        ax.semilogy(res["time"] / period, np.maximum(res["slot_error_m"], 1e-3), lw=1.0, label=cname, **style)
+        last = _last_orbit(res, period)
+        ax2.plot(res["time"][last] / period, res["slot_error_m"][last], lw=1.0,
+                 label=f"{cname}: max {float(res['slot_error_m'][last].max()):.3g} m", **style)
     thr = CONVERGED_M         # the criterion every chaser's summary is measured against
     ax.axhline(thr, color="r", ls="--", lw=1, label=f"{thr:g} m")
     ax.set_xlabel("time [target orbits]")
     ax.set_ylabel("distance to the slot [m]")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
+    ax2.set_xlabel("time [target orbits]")
+    ax2.set_ylabel("distance to the slot [m], last orbit")
+    ax2.set_ylim(bottom=0.0)
+    ax2.grid(True, alpha=0.3)
+    ax2.legend(fontsize=8)
     save(fig, FORMATION_FIGURES[2], "Distance of each chaser to its slot")
     return paths
 

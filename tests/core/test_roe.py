@@ -125,3 +125,24 @@ def test_roe_refusals():
         roe_offsets(ROE(a_diy_m=10.0), Elements(A, 0.01, 1e-5, 0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match="eccentricity"):
         roe_offsets(ROE(a_dex_m=-0.01 * A), Elements(A, 0.01, 0.5, 0.0, 0.0, 0.0))
+
+
+@pytest.mark.parametrize("e", [0.001, 0.01])
+def test_projected_circular_orbit_roe(e):
+    """a δe = (ρ/2)(cos φ, sin φ), a δi = ρ (sin φ, −cos φ): along/cross distance ρ = 200 m to about 4e·ρ
+    (+ O(ρ²/a)), and chasers of φ = 0, 120, 240 deg 120 deg apart in that plane at any time."""
+    rho, period = 200.0, orbital_period(A, MU)
+    el0 = target(e, nu=0.0)
+    rt0, vt0 = ref_coe2rv(*el0)
+    roes = [ROE(0.0, 0.0, rho / 2 * math.cos(p), rho / 2 * math.sin(p), rho * math.sin(p), -rho * math.cos(p))
+            for p in (0.0, 2 * math.pi / 3, 4 * math.pi / 3)]
+    for k in range(24):
+        rt, vt = kepler_propagate(rt0, vt0, period * k / 24, MU)
+        el_t = rv2coe(rt, vt, MU)
+        angles = []
+        for roe in roes:
+            rel = rsw(el_t, roe_elements(roe, el_t))
+            assert abs(math.hypot(rel[1], rel[2]) - rho) < 4.5 * e * rho + 0.1, (k, rel)   # measured 4.0 e·ρ
+            angles.append(math.atan2(rel[2], rel[1]))
+        for a, b in zip(angles, angles[1:] + angles[:1]):
+            assert abs(math.degrees((b - a) % (2 * math.pi)) - 120.0) < 300.0 * e + 0.05   # measured 249 e deg

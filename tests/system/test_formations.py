@@ -72,6 +72,8 @@ parameters = { attitude = { max_substep = 0.25 } }
     ('[[chasers]]\nrun = { orbits = 3 }\n', "[run] is shared by every chaser"),
     ('[[chasers]]\nslot = { along = 3 }\n', "slot: unknown key(s) along"),
     ('[[chasers]]\nslot = { along_m = 3 }\nguidance = { offset_theta_deg = 0.1 }\n', "not both"),
+    ('[[chasers]]\nslot = { along_m = 3, a_dex_m = 1 }\n', "RSW offsets or relative orbital elements, not both"),
+    ('[[chasers]]\nslot = { along_m = 3 }\nguidance = { offset_mean_phase = true }\n', "not both"),
     ('[[chasers]]\nname = "x"\n[[chasers]]\nname = "x"\n', "used by another chaser"),
     ('[[chasers]]\nname = "a b"\n', "name: expected"),
     ('[[chasers]]\nchaser = { de = -0.5 }\n', "[[chasers]] chaser1: chaser.de"),
@@ -173,9 +175,36 @@ def test_train4_converges_and_holds(tmp_path):
         assert max(held) < 10.0 and len(held) > 100
         assert math.copysign(1.0, rows[-1][2]) == math.copysign(1.0, sc.guidance.offset_theta_deg)
         last = [e for t, e, _ in rows if t > rows[-1][0] - 2 * math.pi * math.sqrt((sc.target.a_km * 1e3) ** 3 / sc.target.mu_m3_s2)]
-        assert max(last) <= 2.0 and len(last) > 500, (name, max(last))
+        assert max(last) <= 2.0 and len(last) > 50, (name, max(last))     # orbit rows: ~90 an orbit
         assert s["delta_v_m_s"] <= {"aft2": 0.2933, "aft1": 0.1467, "fwd1": 0.1580, "fwd2": 0.3160}[name], (name, s)
     assert m["summary"]["all_converged"]
+
+
+def test_pco3_converges_and_holds(tmp_path):
+    """scenarios/formation_pco3.toml (issue 22, point 3): three chasers on a 200 m projected circular
+    orbit, each within 10 m of its slot by orbit 8 and within 2 m over the last orbit; over the last
+    orbit each is 200 m +- 5 % from the target in the along/cross plane (the free relative orbit's
+    shape at e = 0.01 departs from the circle by up to 4 %), 120 deg +- 5 deg from the next."""
+    m = run_scenario(SCEN / "formation_pco3.toml", tmp_path / "pco", progress=False, plot=False)
+    assert m["finished"] and m["chasers"] == ["pco0", "pco120", "pco240"]
+    f = load_mission(SCEN / "formation_pco3.toml")
+    phases = {}
+    for name, sc in f.chasers:
+        s = m["summary"]["chasers"][name]
+        assert s["convergence_orbit"] is not None and s["convergence_orbit"] <= 8.0, (name, s)
+        assert s["firings_above_limit"] == 0, (name, s)
+        with open(tmp_path / "pco" / name / "results.csv", newline="") as fh:
+            rows = [r for r in csv.DictReader(fh) if r["slot_error_m"]]
+        t_end = float(rows[-1]["time"])
+        period = 2 * math.pi * math.sqrt((sc.target.a_km * 1e3) ** 3 / sc.target.mu_m3_s2)
+        last = [r for r in rows if float(r["time"]) > t_end - period]
+        assert len(last) > 50 and max(float(r["slot_error_m"]) for r in last) <= 2.0, name
+        rho = [math.hypot(float(r["rel_pos_along_m"]), float(r["rel_pos_cross_m"])) for r in last]
+        assert 190.0 < min(rho) and max(rho) < 210.0, (name, min(rho), max(rho))    # measured 197.7-208.0
+        phases[name] = math.atan2(float(rows[-1]["rel_pos_cross_m"]), float(rows[-1]["rel_pos_along_m"]))
+    for a, b in (("pco0", "pco120"), ("pco120", "pco240"), ("pco240", "pco0")):
+        gap = math.degrees((phases[b] - phases[a]) % (2 * math.pi))
+        assert abs(gap - 120.0) < 5.0, (a, b, gap)
 
 
 def test_a_chaser_that_cannot_start_is_named_and_the_folder_left_alone(tmp_path):
