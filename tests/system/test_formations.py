@@ -226,7 +226,10 @@ def test_set_reaches_one_chaser_or_all(tmp_path):
     a, b = dict(f.chasers)["a"], dict(f.chasers)["b"]
     assert a.guidance.k_n == 0.07 and b.guidance.k_n == 0.2          # the chaser's own value wins
     assert a.spacecraft.mass_kg == 90.0 and b.spacecraft.mass_kg == 100.0
-    assert b.guidance.offset_theta_deg == pytest.approx(math.degrees(100.0 / 6823e3))
+    el_t = Elements(6823e3, 0.01, math.radians(28.0), math.radians(135.0), math.radians(90.0), 0.0)
+    want = roe_offsets(rsw_slot_roe(RSWSlot(along_m=100.0), el_t), el_t)[5]     # the exact map (issue 22)
+    assert b.guidance.offset_theta_deg == pytest.approx(math.degrees(want), rel=1e-12)
+    assert b.guidance.offset_mean_phase and not a.guidance.offset_mean_phase
     with pytest.raises(ScenarioError, match="one of a, b"):
         load_mission(path, ["chasers.c.spacecraft.mass_kg=90"])
     with pytest.raises(ScenarioError, match=r"\[\[chasers\]\] a: unknown key\(s\) in \[spacecraft\]: mass"):
