@@ -18,7 +18,8 @@ from master.config.scenario import load_scenario
 from master.engine.timeline import MissionSystem
 from master.engine.run import run_scenario
 from master.errors import FMUError, ScenarioError
-from orbatt_core.formation import RSWSlot, rsw_slot_offsets
+from orbatt_core.elements import Elements
+from orbatt_core.formation import RSWSlot, roe_offsets, rsw_slot_roe
 from formation_cases import TWO_CHASERS
 
 pytestmark = pytest.mark.system
@@ -57,7 +58,9 @@ parameters = { attitude = { max_substep = 0.25 } }
     assert b.chaser.along_track_lead_km == 1.0 and b.spacecraft.mass_kg == 120.0
     assert b.run.orbits == 2.0 and b.controller.k1_N_m == 1.5        # --set reaches every chaser
     assert b.parameters == {"attitude": {"max_substep": 0.25}}
-    want = rsw_slot_offsets(RSWSlot(0.0, 200.0, 100.0), 6823e3, math.radians(28.0))
+    el_t = Elements(6823e3, 0.01, math.radians(28.0), math.radians(135.0), math.radians(90.0), 0.0)
+    want = roe_offsets(rsw_slot_roe(RSWSlot(0.0, 200.0, 100.0), el_t), el_t)
+    assert b.guidance.offset_mean_phase and not a.guidance.offset_mean_phase
     got = (b.guidance.offset_a_m, b.guidance.offset_e, math.radians(b.guidance.offset_i_deg),
            math.radians(b.guidance.offset_raan_deg), math.radians(b.guidance.offset_argp_deg),
            math.radians(b.guidance.offset_theta_deg))
@@ -69,6 +72,8 @@ parameters = { attitude = { max_substep = 0.25 } }
     ('[[chasers]]\nrun = { orbits = 3 }\n', "[run] is shared by every chaser"),
     ('[[chasers]]\nslot = { along = 3 }\n', "slot: unknown key(s) along"),
     ('[[chasers]]\nslot = { along_m = 3 }\nguidance = { offset_theta_deg = 0.1 }\n', "not both"),
+    ('[[chasers]]\nslot = { along_m = 3, a_dex_m = 1 }\n', "RSW offsets or relative orbital elements, not both"),
+    ('[[chasers]]\nslot = { along_m = 3 }\nguidance = { offset_mean_phase = true }\n', "not both"),
     ('[[chasers]]\nname = "x"\n[[chasers]]\nname = "x"\n', "used by another chaser"),
     ('[[chasers]]\nname = "a b"\n', "name: expected"),
     ('[[chasers]]\nchaser = { de = -0.5 }\n', "[[chasers]] chaser1: chaser.de"),
@@ -155,7 +160,9 @@ def _slot_errors(folder):
 
 
 def test_train4_converges_and_holds(tmp_path):
-    """scenarios/formation_train4.toml meets its stated criterion (10 m, converged by orbit 8)."""
+    """scenarios/formation_train4.toml meets its stated criteria: converged (10 m) by orbit 8, every
+    chaser within 2 m of its slot over the last orbit (issue 22; 6.2 m with the first-order slots)
+    and ΔV no more than with them (0.2933, 0.1467, 0.1580, 0.3160 m/s)."""
     m = run_scenario(SCEN / "formation_train4.toml", tmp_path / "t4", progress=False, plot=False)
     assert m["finished"] and len(m["chasers"]) == 4
     f = load_mission(SCEN / "formation_train4.toml")
@@ -167,7 +174,37 @@ def test_train4_converges_and_holds(tmp_path):
         held = [e for t, e, _ in rows if t >= s["convergence_time_s"]]
         assert max(held) < 10.0 and len(held) > 100
         assert math.copysign(1.0, rows[-1][2]) == math.copysign(1.0, sc.guidance.offset_theta_deg)
+        last = [e for t, e, _ in rows if t > rows[-1][0] - 2 * math.pi * math.sqrt((sc.target.a_km * 1e3) ** 3 / sc.target.mu_m3_s2)]
+        assert max(last) <= 2.0 and len(last) > 50, (name, max(last))     # orbit rows: ~90 an orbit
+        assert s["delta_v_m_s"] <= {"aft2": 0.2933, "aft1": 0.1467, "fwd1": 0.1580, "fwd2": 0.3160}[name], (name, s)
     assert m["summary"]["all_converged"]
+
+
+def test_pco3_converges_and_holds(tmp_path):
+    """scenarios/formation_pco3.toml (issue 22, point 3): three chasers on a 200 m projected circular
+    orbit, each within 10 m of its slot by orbit 8 and within 2 m over the last orbit; over the last
+    orbit each is 200 m +- 5 % from the target in the along/cross plane (the free relative orbit's
+    shape at e = 0.01 departs from the circle by up to 4 %), 120 deg +- 5 deg from the next."""
+    m = run_scenario(SCEN / "formation_pco3.toml", tmp_path / "pco", progress=False, plot=False)
+    assert m["finished"] and m["chasers"] == ["pco0", "pco120", "pco240"]
+    f = load_mission(SCEN / "formation_pco3.toml")
+    phases = {}
+    for name, sc in f.chasers:
+        s = m["summary"]["chasers"][name]
+        assert s["convergence_orbit"] is not None and s["convergence_orbit"] <= 8.0, (name, s)
+        assert s["firings_above_limit"] == 0, (name, s)
+        with open(tmp_path / "pco" / name / "results.csv", newline="") as fh:
+            rows = [r for r in csv.DictReader(fh) if r["slot_error_m"]]
+        t_end = float(rows[-1]["time"])
+        period = 2 * math.pi * math.sqrt((sc.target.a_km * 1e3) ** 3 / sc.target.mu_m3_s2)
+        last = [r for r in rows if float(r["time"]) > t_end - period]
+        assert len(last) > 50 and max(float(r["slot_error_m"]) for r in last) <= 2.0, name
+        rho = [math.hypot(float(r["rel_pos_along_m"]), float(r["rel_pos_cross_m"])) for r in last]
+        assert 190.0 < min(rho) and max(rho) < 210.0, (name, min(rho), max(rho))    # measured 197.7-208.0
+        phases[name] = math.atan2(float(rows[-1]["rel_pos_cross_m"]), float(rows[-1]["rel_pos_along_m"]))
+    for a, b in (("pco0", "pco120"), ("pco120", "pco240"), ("pco240", "pco0")):
+        gap = math.degrees((phases[b] - phases[a]) % (2 * math.pi))
+        assert abs(gap - 120.0) < 5.0, (a, b, gap)
 
 
 def test_a_chaser_that_cannot_start_is_named_and_the_folder_left_alone(tmp_path):
@@ -189,7 +226,10 @@ def test_set_reaches_one_chaser_or_all(tmp_path):
     a, b = dict(f.chasers)["a"], dict(f.chasers)["b"]
     assert a.guidance.k_n == 0.07 and b.guidance.k_n == 0.2          # the chaser's own value wins
     assert a.spacecraft.mass_kg == 90.0 and b.spacecraft.mass_kg == 100.0
-    assert b.guidance.offset_theta_deg == pytest.approx(math.degrees(100.0 / 6823e3))
+    el_t = Elements(6823e3, 0.01, math.radians(28.0), math.radians(135.0), math.radians(90.0), 0.0)
+    want = roe_offsets(rsw_slot_roe(RSWSlot(along_m=100.0), el_t), el_t)[5]     # the exact map (issue 22)
+    assert b.guidance.offset_theta_deg == pytest.approx(math.degrees(want), rel=1e-12)
+    assert b.guidance.offset_mean_phase and not a.guidance.offset_mean_phase
     with pytest.raises(ScenarioError, match="one of a, b"):
         load_mission(path, ["chasers.c.spacecraft.mass_kg=90"])
     with pytest.raises(ScenarioError, match=r"\[\[chasers\]\] a: unknown key\(s\) in \[spacecraft\]: mass"):
