@@ -336,6 +336,14 @@ ROLES = {
     "gate": _req(THRUST_GATE, {"accel_cmd", "sigma", "sigma_ref", "accel", "pointing_error", "firing"}),
 }
 
+#: Parameters a role's paper model has that another model of the role may call otherwise:
+#: role → {paper name: (equivalent names, ...)}. The master sets the scenario's value of the
+#: paper's parameter on the first equivalent an FMU has with the same unit (the PD law's K and P
+#: are the Lyapunov law's k1 and k2: L = −K σ − P δω against g_a = A⁻¹(… + k1 δσ + k2 δω)).
+PARAMETER_EQUIVALENTS = {
+    "controller": {"k1": ("K",), "k2": ("P",)},
+}
+
 # Views of the registry, for the adapters and the tools (derived, never edited by hand).
 #: Port table of each model.
 PORTS = {m.name: m.ports for m in MODELS.values()}

@@ -5,12 +5,15 @@ The one place where a scenario's units (km, degrees) become the FMUs' (m, rad).
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Optional, Sequence
 
 from orbatt_core.frames import coe2rv
+from orbatt_core.interfaces import DEFAULT_MODEL, PARAMETER_EQUIVALENTS, PORTS
 from orbatt_core.vec import Vec3, as_vec3
 
-from .sections import Scenario
+from ..errors import FMUError
+from .sections import INSTANCE_ROLES, Scenario
 
 D2R = math.pi / 180.0
 
@@ -36,30 +39,169 @@ def _mat(name: str, m: Sequence[Sequence[float]]) -> dict[str, float]:
     return {f"{name}[{i},{j}]": float(m[i - 1][j - 1]) for i in (1, 2, 3) for j in (1, 2, 3)}
 
 
-def role_parameters(sc: Scenario, instance: str) -> dict[str, Any]:
-    """FMU parameter values the scenario gives an instance (SPEC §2 names)."""
+#: One FMU parameter (base name, as the paper's model calls it), the scenario keys it is made from
+#: ("section.key") and its FMU variable values (``name`` or ``name[i]`` / ``name[i,j]``).
+Entry = tuple[str, tuple[str, ...], dict[str, Any]]
+
+_ELEMENTS = ("a_km", "e", "i_deg", "raan_deg", "argp_deg", "nu_deg", "mu_m3_s2")
+_CHASER = ("da_m", "de", "di_deg", "draan_deg", "dargp_deg", "dnu_deg", "along_track_lead_km")
+
+
+def role_entries(sc: Scenario, instance: str) -> list[Entry]:
+    """The FMU parameters the scenario gives an instance, each with the scenario keys it comes from."""
     if instance in ("target", "chaser"):
         (rt, vt), (rc, vc) = initial_orbits(sc)
         r, v = (rt, vt) if instance == "target" else (rc, vc)
-        return {"mu": sc.target.mu_m3_s2, **_vec("r0", r), **_vec("v0", v)}
+        keys = tuple(f"target.{k}" for k in _ELEMENTS) + (
+            tuple(f"chaser.{k}" for k in _CHASER) if instance == "chaser" else ())
+        return [("mu", ("target.mu_m3_s2",), {"mu": sc.target.mu_m3_s2}),
+                ("r0", keys, _vec("r0", r)), ("v0", keys, _vec("v0", v))]
     if instance == "guidance":
         g = sc.guidance
-        return {"mu": sc.target.mu_m3_s2, "t_thrust": g.t_thrust_s, "k_n": g.k_n,
-                "auto_gains": g.auto_gains, "k_a": g.k_a, "k_e": g.k_e, "k_i": g.k_i,
-                "k_raan": g.k_raan, "k_argp": g.k_argp, "accel_max": g.accel_max_m_s2,
-                "offset_a": g.offset_a_m, "offset_e": g.offset_e, "offset_i": g.offset_i_deg * D2R,
-                "offset_raan": g.offset_raan_deg * D2R, "offset_argp": g.offset_argp_deg * D2R,
-                "offset_theta": g.offset_theta_deg * D2R}
+        return [("mu", ("target.mu_m3_s2",), {"mu": sc.target.mu_m3_s2}),
+                *((n, (f"guidance.{k}",), {n: x}) for n, k, x in (
+                    ("t_thrust", "t_thrust_s", g.t_thrust_s), ("k_n", "k_n", g.k_n),
+                    ("auto_gains", "auto_gains", g.auto_gains), ("k_a", "k_a", g.k_a), ("k_e", "k_e", g.k_e),
+                    ("k_i", "k_i", g.k_i), ("k_raan", "k_raan", g.k_raan), ("k_argp", "k_argp", g.k_argp),
+                    ("accel_max", "accel_max_m_s2", g.accel_max_m_s2), ("offset_a", "offset_a_m", g.offset_a_m),
+                    ("offset_e", "offset_e", g.offset_e), ("offset_i", "offset_i_deg", g.offset_i_deg * D2R),
+                    ("offset_raan", "offset_raan_deg", g.offset_raan_deg * D2R),
+                    ("offset_argp", "offset_argp_deg", g.offset_argp_deg * D2R),
+                    ("offset_theta", "offset_theta_deg", g.offset_theta_deg * D2R)))]
     if instance == "gate":
         sp, g = sc.spacecraft, sc.guidance
-        return {**_vec("thruster_axis", sp.thruster_axis_body), "pointing_limit": sp.pointing_limit_deg * D2R,
-                "sample_period": sc.run.guidance_period_s, "deadband": g.deadband_m_s2}
+        return [("thruster_axis", ("spacecraft.thruster_axis_body",), _vec("thruster_axis", sp.thruster_axis_body)),
+                ("pointing_limit", ("spacecraft.pointing_limit_deg",), {"pointing_limit": sp.pointing_limit_deg * D2R}),
+                ("sample_period", ("run.guidance_period_s",), {"sample_period": sc.run.guidance_period_s}),
+                ("deadband", ("guidance.deadband_m_s2",), {"deadband": g.deadband_m_s2})]
     a = sc.attitude
-    common = {**_mat("inertia", a.inertia_kg_m2), **_vec("wheel_inertia", a.wheel_inertia_kg_m2),
-              **_mat("wheel_axis", a.wheel_axis)}
+    common: list[Entry] = [
+        ("inertia", ("attitude.inertia_kg_m2",), _mat("inertia", a.inertia_kg_m2)),
+        ("wheel_inertia", ("attitude.wheel_inertia_kg_m2",), _vec("wheel_inertia", a.wheel_inertia_kg_m2)),
+        ("wheel_axis", ("attitude.wheel_axis",), _mat("wheel_axis", a.wheel_axis))]
     if instance == "attitude":
-        return {**common, **_vec("sigma0", a.sigma0), **_vec("omega0", a.omega0_rad_s),
-                **_vec("wheel_speed0", a.wheel_speed0_rad_s), "max_substep": a.max_substep_s}
+        return [*common,
+                ("sigma0", ("attitude.sigma0",), _vec("sigma0", a.sigma0)),
+                ("omega0", ("attitude.omega0_rad_s",), _vec("omega0", a.omega0_rad_s)),
+                ("wheel_speed0", ("attitude.wheel_speed0_rad_s",), _vec("wheel_speed0", a.wheel_speed0_rad_s)),
+                ("max_substep", ("attitude.max_substep_s",), {"max_substep": a.max_substep_s})]
     c = sc.controller
-    return {**common, "k1": c.k1_N_m, "k2": c.k2_N_m_s, "torque_max": c.torque_max_N_m,
-            "saturate": c.saturate}
+    return [*common, ("k1", ("controller.k1_N_m",), {"k1": c.k1_N_m}),
+            ("k2", ("controller.k2_N_m_s",), {"k2": c.k2_N_m_s}),
+            ("torque_max", ("controller.torque_max_N_m",), {"torque_max": c.torque_max_N_m}),
+            ("saturate", ("controller.saturate",), {"saturate": c.saturate})]
+
+
+def role_parameters(sc: Scenario, instance: str) -> dict[str, Any]:
+    """FMU parameter values the scenario gives an instance (SPEC §2 names)."""
+    return {k: v for _, _, values in role_entries(sc, instance) for k, v in values.items()}
+
+
+@dataclass(frozen=True)
+class FMUParameters:
+    """What the master sets on one FMU instance (:func:`fmu_parameters`).
+
+    Attributes
+    ----------
+    values : dict
+        FMU variable name → value: the scenario's values (under the FMU's own names where the
+        role contract maps them), then ``[parameters.<instance>]``.
+    mapped : dict
+        Scenario key → the FMU parameter that took it instead of the paper model's name
+        (``controller.k1_N_m`` → ``K``).
+    unused_defaults : dict
+        Paper parameter name the FMU has no equivalent of → the scenario keys it is made from,
+        all left at their defaults (the FMU keeps its own value).
+    """
+    values: dict[str, Any]
+    mapped: dict[str, str] = field(default_factory=dict)
+    unused_defaults: dict[str, tuple[str, ...]] = field(default_factory=dict)
+
+
+def _renamed(values: dict[str, Any], old: str, new: str) -> dict[str, Any]:
+    return {new + k[len(old):]: v for k, v in values.items()}
+
+
+def _has(values: dict[str, Any], units: Mapping[str, str], unit: Optional[str] = None) -> bool:
+    return all(k in units and (unit is None or units[k] == unit) for k in values)
+
+
+def key_value(sc: Scenario, key: str) -> Any:
+    """The value of scenario key ``section.key``."""
+    section, name = key.split(".", 1)
+    v = getattr(getattr(sc, section), name)
+    return list(v) if isinstance(v, tuple) else v
+
+
+def key_origin(sc: Scenario, key: str) -> str:
+    """Where a key that was set explicitly was set: ``(from --set)`` or ``(in FILE)``."""
+    return "(from --set)" if key in sc.from_set else f"(in {sc.source})"
+
+
+def fmu_parameters(sc: Scenario, instance: str, units: Mapping[str, str], fmu: str) -> FMUParameters:
+    """The parameters to set on an instance whose FMU has the variables ``units`` (name → unit).
+
+    A scenario value goes to the FMU's variable of the paper's name; where the FMU has none,
+    to the equivalent the role contract names (:data:`orbatt_core.interfaces.PARAMETER_EQUIVALENTS`,
+    same unit); where it has neither, a value set explicitly (in the file or by ``--set``) is an
+    error and a default is left out (``unused_defaults``). ``[parameters.<instance>]`` is set
+    last: the one instance's value by FMU name wins (e.g. a controller's model of the inertia
+    that differs from the attitude FMU's).
+
+    Raises
+    ------
+    FMUError
+        One line naming the scenario key, the FMU (``fmu``: its file or model) and the parameter.
+    """
+    role = INSTANCE_ROLES[instance]
+    paper_units = {p.name: p.unit for p in PORTS[DEFAULT_MODEL[role]]}
+    equivalents = PARAMETER_EQUIVALENTS.get(role, {})
+    extra = sc.parameters.get(instance, {})
+    values: dict[str, Any] = {}
+    mapped: dict[str, str] = {}
+    unused: dict[str, tuple[str, ...]] = {}
+    problems: list[str] = []
+    for base, keys, vals in role_entries(sc, instance):
+        explicit = [k for k in keys if k in sc.explicit]
+        if not _has(vals, units):
+            alt = next((a for a in equivalents.get(base, ())
+                        if _has(_renamed(vals, base, a), units, paper_units.get(base))), None)
+            if alt is None:
+                if explicit:
+                    what = (f"{explicit[0]} = {key_value(sc, explicit[0])!r} {key_origin(sc, explicit[0])}"
+                            if len(explicit) == 1 else
+                            f"{', '.join(explicit)} {key_origin(sc, explicit[0])}")
+                    eq = f" nor its equivalent {' or '.join(equivalents[base])}" if base in equivalents else ""
+                    problems.append(f"{what}: FMU '{instance}' ({fmu}) has no parameter {base}{eq}, so the "
+                                    f"value would not be used; remove it, or set the FMU's own parameter in "
+                                    f"[parameters.{instance}]")
+                else:
+                    unused[base] = keys
+                continue
+            vals = _renamed(vals, base, alt)
+            if not all(name in extra for name in vals):      # else [parameters.<instance>] gives it
+                mapped.update({k: alt for k in keys})
+        values.update(vals)
+    if problems:
+        raise FMUError(" | ".join(problems))
+    values.update(extra)
+    return FMUParameters(values, mapped, unused)
+
+
+def unused_defaults_note(instance: str, fmu: str, p: FMUParameters) -> Optional[str]:
+    """The warning for defaults an FMU has no parameter for (None: every value is used)."""
+    if not p.unused_defaults:
+        return None
+    keys = [k for ks in p.unused_defaults.values() for k in ks]
+    return (f"FMU '{instance}' ({fmu}) has no parameter {', '.join(p.unused_defaults)}: the scenario's "
+            f"default{'s' if len(keys) > 1 else ''} {', '.join(dict.fromkeys(keys))} "
+            f"{'are' if len(keys) > 1 else 'is'} not used (the FMU keeps its own values)")
+
+
+def mapped_note(sc: Scenario, instance: str, fmu: str, p: FMUParameters) -> Optional[str]:
+    """The note naming the scenario keys set on the FMU's equivalent parameters (None: none)."""
+    if not p.mapped:
+        return None
+    return (f"FMU '{instance}' ({fmu}) takes " + ", ".join(f"{k} = {key_value(sc, k)!r} as {v}"
+                                                          for k, v in p.mapped.items())
+            + " (the role contract's equivalent parameters)")

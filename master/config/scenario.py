@@ -118,8 +118,10 @@ def from_table(raw: Any, src: str = "<scenario>", overridden: AbstractSet[str] =
             if isinstance(value, bool) or isinstance(value, (int, float)):
                 continue
             raise ScenarioError(f"{src}: parameters.{k}.{var}: expected a number or boolean, got {value!r}")
+    explicit = frozenset(f"{s}.{k}" for s in SECTIONS if isinstance(raw.get(s), dict) for k in raw[s])
     sc = Scenario(name=name, description=str(description), source=str(src), fmus=dict(fmus),
-                  parameters={k: dict(v) for k, v in params.items()}, **parts)
+                  parameters={k: dict(v) for k, v in params.items()}, explicit=explicit,
+                  from_set=frozenset(overridden), **parts)
     check_scenario(sc, src, overridden)
     return sc.replace(warnings=tuple(scenario_warnings(sc, raw, src)))
 

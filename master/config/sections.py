@@ -172,6 +172,10 @@ class Scenario:
     fmus: dict[str, str] = field(default_factory=dict)        # instance -> FMU spec (model name or path)
     parameters: dict[str, dict[str, float]] = field(default_factory=dict)  # instance -> {FMU variable: value}
     warnings: tuple[str, ...] = ()                  # one-line warnings found while checking
+    #: "section.key" of every value the file or --set gave (the others are defaults)
+    explicit: frozenset[str] = field(default=frozenset(), compare=False)
+    #: "section.key" of the values --set gave
+    from_set: frozenset[str] = field(default=frozenset(), compare=False)
 
     @property
     def instances(self) -> tuple[str, ...]:
@@ -183,7 +187,9 @@ class Scenario:
 
     def to_dict(self) -> dict[str, Any]:
         """Resolved values as plain data (for the manifest)."""
-        return dataclasses.asdict(self)
+        d = dataclasses.asdict(self)
+        del d["explicit"], d["from_set"]
+        return d
 
     def replace(self, **changes: Any) -> "Scenario":
         """A copy with the given fields replaced (:func:`dataclasses.replace`)."""

@@ -37,7 +37,7 @@ from orbatt_core.pd_controller import mrp_feedback_control
 from orbatt_core.ranges import check_parameters
 from orbatt_core.vec import Mat3, Vec3, VecLike
 
-from ..config.parameters import role_parameters
+from ..config.parameters import FMUParameters, fmu_parameters, mapped_note, unused_defaults_note
 from ..config.pinning import split_pin
 from ..config.scenario import DEFAULT_FMUS, INSTANCE_ROLES
 from ..errors import FMUError
@@ -374,10 +374,26 @@ class CoreSystem:
         #: instance → {backend, model} (and the pin a model name carried: no FMU file ran to check it)
         self.fmu_info: dict[str, dict[str, Any]] = {}
         self.skipped_parameters: dict[str, list[str]] = {}
+        self.warnings: list[str] = []
+        self.notes: list[str] = []
         self.models: dict[str, Any] = {}
+        resolved: dict[str, FMUParameters] = {}
+        for inst in names:
+            model = chosen[inst][0]
+            try:
+                resolved[inst] = fmu_parameters(sc, inst, {p.name: p.unit for p in PORTS[model]}, model)
+            except FMUError as exc:
+                problems.append(str(exc))
+        if problems:
+            raise FMUError(" | ".join(problems))
+        self.parameters = resolved
         for inst in names:
             model, pin = chosen[inst]
-            values, skipped = model_values(model, {**role_parameters(sc, inst), **sc.parameters.get(inst, {})})
+            p = resolved[inst]
+            self.warnings += [n for n in (unused_defaults_note(inst, model, p),) if n]
+            self.notes += [n for n in (mapped_note(sc, inst, model, p),) if n]
+            values, skipped = model_values(model, p.values)
+            skipped += [n for n in p.unused_defaults if n not in skipped]
             try:
                 self.models[inst] = CORE_MODELS[model](values)
             except CoreError as exc:

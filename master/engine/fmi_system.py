@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any, Callable, Optional, Sequence
 
 from orbatt_core.vec import Vec3, VecLike
 
-from ..config.parameters import role_parameters
+from ..config.parameters import FMUParameters, fmu_parameters, mapped_note, unused_defaults_note
 from ..config.scenario import INSTANCE_ROLES
 from ..errors import FMUError
 from ..fmi.contracts import check_role
@@ -157,6 +157,12 @@ class FMIGate:
         self.fmu.do_step(t, h)
 
 
+def _unit(v: Any) -> str:
+    """A model variable's unit, its own or its declared type's ("" for none)."""
+    unit = v.declaredType.unit if (not v.unit and v.declaredType is not None) else v.unit
+    return unit or ""
+
+
 class FMISystem:
     """The scenario's FMUs, instantiated with fmpy and connected by role (implements ``System``).
 
@@ -176,6 +182,10 @@ class FMISystem:
         self.instances: dict[str, FMUInstance] = {}
         self.fmu_info: dict[str, dict[str, Any]] = {}
         self.skipped_parameters: dict[str, list[str]] = {}
+        self.parameters: dict[str, FMUParameters] = {}
+        #: warnings (a default no FMU takes) and notes (a value set on an equivalent parameter)
+        self.warnings: list[str] = []
+        self.notes: list[str] = []
         self.orbits: Optional[Orbits] = None
         self.attitude: Optional[AttitudeLoop] = None
         self.gate: Optional[Gate] = None
@@ -203,12 +213,23 @@ class FMISystem:
             if errs:
                 problems.append(f"FMU '{inst}' ({path}) does not fill role "
                                 f"'{INSTANCE_ROLES[inst]}': " + "; ".join(errs))
-            have = {v.name for v in md.modelVariables}
-            problems += [f"parameters.{inst}.{var}: FMU '{inst}' ({path.name}) has no variable {var}"
-                         for var in sc.parameters.get(inst, {}) if var not in have]
+            units = {v.name: _unit(v) for v in md.modelVariables}
+            missing = [f"parameters.{inst}.{var}: FMU '{inst}' ({path.name}) has no variable {var}"
+                       for var in sc.parameters.get(inst, {}) if var not in units]
+            problems += missing
+            if not missing:
+                try:
+                    self.parameters[inst] = fmu_parameters(sc, inst, units, path.name)
+                except FMUError as exc:
+                    problems.append(str(exc))
             mds[inst] = (path, md)
         if problems:
             raise FMUError(" | ".join(problems))
+        for inst, p in self.parameters.items():
+            self.skipped_parameters.update({inst: list(p.unused_defaults)} if p.unused_defaults else {})
+            notes = (unused_defaults_note(inst, mds[inst][0].name, p), mapped_note(sc, inst, mds[inst][0].name, p))
+            self.warnings += [n for n in notes[:1] if n]
+            self.notes += [n for n in notes[1:] if n]
         return mds
 
     def _instantiate(self, sc: Scenario, mds: dict[str, tuple[Path, ModelDescription]]) -> None:
@@ -222,14 +243,8 @@ class FMISystem:
             self.fmu_info[inst] = {"path": str(path), "sha256": sha256(path), "guid": md.guid,
                                    "model": md.modelName, "generation_tool": md.generationTool}
             fmu.instantiate(0.0)
-            params = role_parameters(sc, inst)
-            params.update(sc.parameters.get(inst, {}))
-            skipped = [name for name in params if name not in fmu.vr]
-            for name, value in params.items():
-                if name in fmu.vr:
-                    fmu.set(name, value)
-            if skipped:
-                self.skipped_parameters[inst] = skipped
+            for name, value in self.parameters[inst].values.items():
+                fmu.set(name, value)
         for fmu in self.instances.values():
             fmu.exit_initialization()
 

@@ -98,6 +98,8 @@ class System(Protocol):
     gate: Optional[Gate]
     fmu_info: dict[str, dict[str, Any]]      #: instance → {path, sha256, guid, model, generation_tool}
     skipped_parameters: dict[str, list[str]]  #: instance → parameter names the FMU does not have
+    warnings: list[str]                       #: scenario defaults no FMU takes (console and manifest)
+    notes: list[str]                          #: scenario values set on an FMU's equivalent parameter
 
     def close(self) -> None:
         """Free every instance (also after an error)."""

@@ -204,6 +204,10 @@ def run_mission(mission: Mission, out_dir: Union[str, Path], fmu_overrides: Opti
         if not os.access(top.path, os.W_OK):
             raise OrbattError(f"--out {top.path}: the output folder is not writable")
         system = MissionSystem(mission, fmu_overrides, backend=backend, report=report)
+        for line in system.notes:
+            (report or _quiet)(line)
+        for line in system.warnings:
+            (report or _quiet)(f"warning: {line}")
         try:
             folders = _open_folders(stack, top, mission, plot, lock, report)
             stale = _stale_chasers(top, mission)
@@ -258,13 +262,30 @@ def new_manifest(mission: Mission, name: Optional[str], backend: str, fmu_overri
         what = {"formation": mission.name, "spacecraft": name} if mission.formation else {}
         what["scenario"] = sc.to_dict()
         warnings = sc.warnings
+    warnings = tuple(warnings) + tuple(w for w in system.warnings if w not in warnings)
     return {"scenario_file": mission.source, **what, "algorithm": sc.run.algorithm,
             "backend": backend, "fmu_overrides": dict(fmu_overrides or {}),
             "versions": package_versions(), "start": now(), "end": None,
             "finished": False, "interrupted": False, "error": None,
             "warnings": list(warnings), "fmus": system.fmu_info,
             "parameters_not_in_fmu": system.skipped_parameters,
+            "parameters_mapped": {inst: p.mapped for inst, p in _parameters(system).items() if p.mapped},
             "fmi_exchange": getattr(system, "exchange", None)}
+
+
+def _quiet(line: str) -> None:
+    """Where notes go without a ``report`` callback: nowhere."""
+
+
+def _parameters(system: Union[System, MissionSystem]) -> dict[str, Any]:
+    """Instance → :class:`~master.config.parameters.FMUParameters` of every member (FMI and core)."""
+    if isinstance(system, MissionSystem):
+        out: dict[str, Any] = {}
+        for n, s in system.members:
+            pre = f"{n}." if system.labels.get(n) else ""
+            out.update({pre + i: p for i, p in _parameters(s).items()})
+        return out
+    return dict(getattr(system, "parameters", {}))
 
 
 def _open_folders(stack: contextlib.ExitStack, top: OutputFolder, mission: Mission, plot: bool, lock: bool,

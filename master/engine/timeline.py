@@ -70,6 +70,9 @@ class MissionSystem:
         Spacecraft name → its label in messages ("" for a mission of one spacecraft).
     fmu_info, skipped_parameters : dict
         Every member's, keyed by instance name (``<name>.<instance>`` in a formation).
+    warnings, notes : list of str
+        Every member's (a default no FMU takes; a value set on an equivalent parameter),
+        with the chaser's name in a formation.
     exchange : dict
         Spacecraft name → how its attitude loop's FMI calls are made (None without one).
     """
@@ -93,6 +96,9 @@ class MissionSystem:
         self.skipped_parameters = {mission.prefix(n) + i: v for n, s in self.members
                                    for i, v in s.skipped_parameters.items()}
         self.exchange: dict[str, Any] = {n: getattr(s, "exchange", None) for n, s in self.members}
+        lab = {n: (f"chaser '{n}': " if mission.formation else "") for n in mission.names}
+        self.warnings = [lab[n] + w for n, s in self.members for w in s.warnings]
+        self.notes = [lab[n] + w for n, s in self.members for w in s.notes]
 
     def close(self) -> None:
         """Close every member (last first); one :class:`FMUError` naming each that failed."""

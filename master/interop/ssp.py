@@ -47,7 +47,7 @@ from orbatt_fmi.slave import UNIT_EXPONENTS
 
 from ..config.checks import check_fixed_step
 from ..config.mission import Mission, load_mission, single_mission
-from ..config.parameters import role_parameters
+from ..config.parameters import fmu_parameters
 from ..config.sections import Scenario, end_time
 from ..engine.topology import coupled_connections
 from ..errors import OrbattError, ScenarioError
@@ -81,13 +81,6 @@ def _mission(scenario: Union[str, Path, Scenario, Mission], overrides: Sequence[
             raise ScenarioError("export_ssp: overrides need a scenario file, not a loaded Scenario")
         return scenario if isinstance(scenario, Mission) else single_mission(scenario)
     return load_mission(scenario, overrides)
-
-
-def instance_parameters(sc: Scenario, instance: str) -> dict[str, Any]:
-    """Parameter values of an instance: the scenario's role parameters plus ``[parameters.<instance>]``."""
-    p = dict(role_parameters(sc, instance))
-    p.update(sc.parameters.get(instance, {}))
-    return p
 
 
 def _num(x: float) -> str:
@@ -256,15 +249,14 @@ def _parameter_set(comp: ET.Element, sc: Scenario, inst: str, md: ModelDescripti
     values = ET.SubElement(bind, "ssd:ParameterValues")
     pset = ET.SubElement(values, "ssv:ParameterSet", {"version": "1.0", "name": PARAMETER_SET})
     plist = ET.SubElement(pset, "ssv:Parameters")
-    skipped: list[str] = []
-    for name, value in instance_parameters(sc, inst).items():
-        v = variables.get(name)
-        if v is None or v.causality not in ("parameter", "input"):
-            if name in extra:
-                raise OrbattError(f"parameters.{inst}.{name}: FMU '{inst}' ({path.name}) has no "
-                                  f"parameter {name}")
-            skipped.append(name)
-            continue
+    settable = {n: v for n, v in variables.items() if v.causality in ("parameter", "input")}
+    for name in extra:
+        if name not in settable:
+            raise OrbattError(f"parameters.{inst}.{name}: FMU '{inst}' ({path.name}) has no parameter {name}")
+    chosen = fmu_parameters(sc, inst, {n: _unit_of(v) or "" for n, v in settable.items()}, path.name)
+    skipped = list(chosen.unused_defaults)
+    for name, value in chosen.values.items():
+        v = settable[name]
         par = ET.SubElement(plist, "ssv:Parameter", {"name": name})
         if v.type == "Boolean":
             ET.SubElement(par, "ssv:Boolean", {"value": "true" if value else "false"})

@@ -47,7 +47,8 @@ def test_swapped_scenario_converges_and_respects_the_limit(tmp_path, name):
         assert models["target"] == models["chaser"] == "CowellJ2Orbit"
     else:
         assert models["controller"] == "MRPFeedbackController"
-        assert m["parameters_not_in_fmu"] == {"controller": ["k1", "k2"]}
+        assert m["parameters_not_in_fmu"] == {}
+        assert m["parameters_mapped"] == {"controller": {"controller.k1_N_m": "K", "controller.k2_N_m_s": "P"}}
 
 
 def _raan_deg(row_r, row_v):
@@ -91,8 +92,8 @@ def test_pd_with_the_lyapunov_gains_reproduces_the_lyapunov_controller(tmp_path)
     base = ["run.mode=attitude_only", "run.duration_s=60", "attitude.sigma0=[0.3, -0.4, 0.5]",
             "attitude.omega0_rad_s=[0.01, -0.02, 0.03]", "controller.sigma_ref=[0.0, 0.0, 0.0]"]
     ml, ol = run(tmp_path, "paper_coupled", *base)
-    ms, os_ = run(tmp_path, "paper_coupled_pd", *base, "parameters.controller.K=1.0",
-                  "parameters.controller.P=2.0")
+    ms, os_ = run(tmp_path, "paper_coupled_pd", *base, "controller.k1_N_m=1.0",
+                  "controller.k2_N_m_s=2.0")                   # K = k1, P = k2 (the role's equivalents)
     md, od = run(tmp_path, "paper_coupled_pd", *base)          # its own gains: P = 1.5
     rl, rs, rd = _rows(ol), _rows(os_), _rows(od)
     assert len(rl) == len(rs) == len(rd)
@@ -102,17 +103,24 @@ def test_pd_with_the_lyapunov_gains_reproduces_the_lyapunov_controller(tmp_path)
     assert worst_diff > 1e-3
 
 
-def _strip_variable(src, dst, name):
+def rename_variables(src, dst, renames):
+    """A copy of an FMU whose modelDescription.xml calls some variables otherwise (same value references)."""
     with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
         for item in zin.infolist():
             data = zin.read(item.filename)
             if item.filename == "modelDescription.xml":
                 text = data.decode()
-                # rename it (removing it would shift ModelStructure's variable indices)
-                text = text.replace(f'name="{name}"', 'name="thrust_z"')
+                for old, new in renames.items():
+                    assert f'name="{old}"' in text, old
+                    text = text.replace(f'name="{old}"', f'name="{new}"')
                 data = text.encode()
             zout.writestr(item, data)
     return dst
+
+
+def _strip_variable(src, dst, name):
+    # rename it (removing it would shift ModelStructure's variable indices)
+    return rename_variables(src, dst, {name: "thrust_z"})
 
 
 def test_fmu_missing_a_role_variable_is_refused_before_instantiation(tmp_path, monkeypatch):
