@@ -27,6 +27,9 @@ from .pinning import split_pin
 from .sections import ALGORITHMS, DEFAULT_FMUS, MODES, RunConfig, Scenario
 from .work import check_work
 
+#: [km] mean Earth–Moon distance: an orbit reaching beyond it is refused (a unit typed wrongly).
+MOON_DISTANCE_KM = 384400.0
+
 #: Raises the one-line refusal of (section, key, reason).
 Refuser = Callable[[str, str, str], NoReturn]
 
@@ -53,6 +56,10 @@ def _check_orbits(sc: Scenario, bad: Refuser) -> None:
     if not perigee_km > r_km:
         bad("target", "a_km", f"perigee radius a (1 - e) = {perigee_km:.1f} km with a_km = {t.a_km:g}, "
                               f"e = {t.e:g} is inside the Earth (R = {r_km:.1f} km)")
+    if not t.a_km * (1.0 + t.e) <= MOON_DISTANCE_KM:
+        bad("target", "a_km", f"apogee radius a (1 + e) = {t.a_km * (1.0 + t.e):.4g} km with a_km = {t.a_km:g}, "
+                              f"e = {t.e:g} is beyond the Moon's distance ({MOON_DISTANCE_KM:.0f} km), where "
+                              f"an Earth two-body orbit means nothing; a_km is in km (the paper's: 6823)")
     ec = t.e + c.de
     if not 0.0 <= ec < 1.0:
         bad("chaser", "de", f"chaser eccentricity e + de = {ec:g} is not in [0, 1)")
@@ -60,6 +67,9 @@ def _check_orbits(sc: Scenario, bad: Refuser) -> None:
     if not ac_km * (1.0 - ec) > r_km:
         bad("chaser", "da_m", f"chaser perigee radius {ac_km * (1.0 - ec):.1f} km is inside the Earth "
                               f"(R = {r_km:.1f} km)")
+    if not ac_km * (1.0 + ec) <= MOON_DISTANCE_KM:
+        bad("chaser", "da_m", f"chaser apogee radius {ac_km * (1.0 + ec):.4g} km is beyond the Moon's distance "
+                              f"({MOON_DISTANCE_KM:.0f} km); da_m is in metres")
     ic = t.i_deg + c.di_deg
     if not 0.0 <= ic <= 180.0:
         bad("chaser", "di_deg", f"chaser inclination i_deg + di_deg = {ic:g} deg is not in [0, 180]")

@@ -228,7 +228,7 @@ def run_mission(mission: Mission, out_dir: Union[str, Path], fmu_overrides: Opti
                 for name, member in system.members}
         manifest = (new_manifest(mission, None, backend, fmu_overrides, system) if mission.formation
                     else mans[mission.names[0]])
-        _simulate(top, folders, mission, system, manifest, mans, progress)
+        _simulate(top, folders, mission, system, manifest, mans, progress, report)
         if plot:
             paths = draw_spacecraft_figures(folders, progress, manifests=mans)
             if mission.formation:
@@ -353,8 +353,22 @@ def _start(mission: Mission, system: MissionSystem, folders: dict[str, OutputFol
     return lambda progress: interleave(loops, progress)
 
 
+#: A run whose first this many attitude checks all fail gets a warning (the pointing limit is implausible).
+NEVER_PASSES = 200
+
+
+def never_passes_warning(sc: Scenario, failed: int) -> str:
+    """The warning for a run none of whose first ``failed`` attitude checks passed."""
+    lim = sc.spacecraft.pointing_limit_deg
+    hint = f" (in radians? {lim:g} rad is {math.degrees(lim):.3g} deg)" if 0.0 < lim <= math.pi else ""
+    return (f"{sc.source}: spacecraft.pointing_limit_deg = {lim:g} deg: none of the first {failed} attitude "
+            f"checks passed, nothing has fired: the limit is probably below the pointing error the attitude "
+            f"loop leaves at the end of a slew{hint}")
+
+
 def _simulate(top: OutputFolder, folders: dict[str, OutputFolder], mission: Mission, system: MissionSystem,
-              manifest: dict[str, Any], mans: dict[str, dict[str, Any]], progress: bool) -> None:
+              manifest: dict[str, Any], mans: dict[str, dict[str, Any]], progress: bool,
+              report: Optional[Callable[[str], None]] = None) -> None:
     """Run the spacecraft on one timeline; every manifest says how it ended (also on error or Ctrl-C)."""
     recs: dict[str, Recorder] = {}
     algos: dict[str, _Base] = {}
@@ -365,9 +379,19 @@ def _simulate(top: OutputFolder, folders: dict[str, OutputFolder], mission: Miss
             if m is not manifest:
                 folders[name].write_manifest(m)
         top.write_manifest(manifest)
+        scs = dict(mission.spacecraft)
+        warned: set[str] = set()
         with _StopOnInterrupt() as stopper, _progress_bar(mission.base, progress) as update:
             def prog(t: float) -> None:
                 stopper.check()
+                for name, r in recs.items():
+                    if name not in warned and r.events["check_pass"] == 0 and r.events["check_fail"] >= NEVER_PASSES:
+                        warned.add(name)
+                        w = never_passes_warning(scs[name], r.events["check_fail"])
+                        w = f"chaser '{name}': {w}" if mission.formation else w
+                        (report or _quiet)(f"warning: {w}")
+                        for m in {id(x): x for x in (mans[name], manifest)}.values():
+                            m["warnings"].append(w)
                 fired = sum(r.events["fire_start"] for r in recs.values())
                 failed = sum(r.events["check_fail"] for r in recs.values())
                 update(t, f"{many}fired {fired}, failed checks {failed}")

@@ -23,6 +23,10 @@ AT_LOAD = [  # scenario, --set values, fragments of the message
     ("paper_coupled", ["attitude.wheel_axis=[[1,0,0],[0,1,0],[0,0.5,1]]"], ["attitude.wheel_axis", "column 2"]),
     ("paper_coupled", ["target.mu_m3_s2=3.986e14", "target.a_km=6000"], ["target.a_km", "inside the Earth"]),
     ("paper_coupled", ["target.mu_m3_s2=3.986e14", "target.a_km=-7000"], ["target.a_km", "must be > 0 km"]),
+    # metres typed into km (issue 23): refused by its key, not by the step budget
+    ("paper_coupled", ["target.a_km=6823000"], ["target.a_km (from --set)", "beyond the Moon's distance (384400 km)",
+                                                "a_km is in km"]),
+    ("paper_coupled", ["chaser.da_m=6823000000"], ["chaser.da_m (from --set)", "beyond the Moon's distance"]),
     ("paper_guidance_only", ["parameters.target.mu=-3.986e14"], ["parameters.target.mu", "must be > 0 m3/s2"]),
     ("paper_coupled", ["run.orbits=1e9"], ["run.orbits = 1e+09", "above run.max_steps", "--set run.max_steps="]),
     ("paper_coupled", ["run.record_interval_s=1e-9"], ["run.record_interval_s = 1e-09", "run.max_steps"]),
@@ -96,3 +100,24 @@ def test_work_estimate_bounds_what_a_run_writes(tmp_path):
     size = sum((tmp_path / n).stat().st_size for n in ("results.csv", "events.csv"))
     assert rows <= w.rows and events <= w.events and size <= w.bytes
     assert w.rows <= 100 * rows                    # an upper bound, not a wild one
+
+
+def test_a_pointing_limit_no_check_passes_is_warned_on_console_and_in_manifest(tmp_path):
+    """Radians typed into degrees (0.0873 for 5 deg): the first 200 checks all fail; a warning says so
+    as the run goes (the paper's limit gives none)."""
+    import json
+    for limit, warned in ((0.0873, True), (5.0, False)):
+        out = tmp_path / str(limit)
+        res = orbatt("run", "paper_coupled", "--set", "run.orbits=0.05", "--set",
+                     f"spacecraft.pointing_limit_deg={limit}", "--no-plot", "--no-progress", "--out", out)
+        assert res.returncode == 0, res.stderr
+        lines = [ln for ln in res.stderr.splitlines() if "attitude checks passed" in ln]
+        m = json.loads((out / "manifest.json").read_text())
+        if warned:
+            assert len(lines) == 1 and lines[0].startswith("orbatt: warning: ")
+            assert ("spacecraft.pointing_limit_deg = 0.0873 deg: none of the first 200 attitude checks passed"
+                    in lines[0]) and "(in radians? 0.0873 rad is 5 deg)" in lines[0]
+            assert lines[0][len("orbatt: warning: "):] in m["warnings"]
+            assert m["summary"]["firings"] == 0
+        else:
+            assert lines == [] and m["summary"]["firings"] > 0
