@@ -275,6 +275,13 @@ def make_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="Scenarios are TOML files; see scenarios/ and the README.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    add = sub.add_parser
+
+    def add_parser(name: str, **kw: Any) -> _Parser:     # each sub-command's parser is its args' _parser
+        sp = add(name, **kw)
+        sp.set_defaults(_parser=sp)
+        return sp
+    sub.add_parser = add_parser      # type: ignore[method-assign]
     _add_build(sub)
     _add_run(sub)
     _add_plot(sub)
@@ -405,7 +412,10 @@ def _terminate(signum: int, frame: Optional[FrameType]) -> NoReturn:
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """The ``orbatt`` console script; returns the exit code."""
     parser = make_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:      # an unknown option of a sub-command: its own parser names its --help
+        sub = getattr(args, "_parser", None) or parser
+        sub.error(f"unrecognized arguments: {' '.join(extra)}")
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_USAGE

@@ -274,3 +274,15 @@ def test_help_describes_every_subcommand():
     sub = next(a for a in make_parser()._actions if a.dest == "command")
     for name, parser in sub.choices.items():
         assert parser.description, f"orbatt {name} --help has no description"
+
+
+@pytest.mark.parametrize("argv, prog", [(["run", "paper_coupled", "--orbits", "2"], "orbatt run"),
+                                        (["plot", "out", "--x"], "orbatt plot"),
+                                        (["--bogus"], "orbatt")])
+def test_a_mistyped_option_names_the_subcommands_help(argv, prog):
+    """Issue 23 point 5: the README promises the sub-command's --help (it said `orbatt --help`)."""
+    res = orbatt(*argv)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert res.stderr.strip().splitlines() == [
+        f"{prog}: error: unrecognized arguments: {' '.join(argv[2:] if prog != 'orbatt' else argv)} "
+        f"(see {prog} --help)"]
