@@ -48,7 +48,7 @@ from ..config.parameters import role_parameters
 from ..config.scenario import Scenario
 from ..errors import OrbattError
 from ..fmi import monitor
-from ..output.folder import OutputFolder, write_figures
+from ..output.folder import OutputFolder, moved_paths, publish, unfinished_path, write_figures
 from ..output.formation_plots import FORMATION_FIGURES, draw_spacecraft_figures, plot_formation
 from ..output.plots import FIGURE_FILES
 from ..output.results import Recorder, now, package_versions
@@ -199,6 +199,9 @@ def run_mission(mission: Mission, out_dir: Union[str, Path], fmu_overrides: Opti
         Subclasses, with one-line messages; KeyboardInterrupt is re-raised after
         everything is written.
     """
+    if lock:
+        return staged_run(mission, out_dir, plot, lambda target: run_mission(
+            mission, target, fmu_overrides, backend, progress, plot, report, lock=False), report)
     with contextlib.ExitStack() as stack:
         top = stack.enter_context(OutputFolder(out_dir, lock=lock, report=report))
         if not os.access(top.path, os.W_OK):
@@ -236,6 +239,57 @@ def run_mission(mission: Mission, out_dir: Union[str, Path], fmu_overrides: Opti
                 manifest["figures"] = paths
                 top.write_manifest(manifest)
         return manifest
+
+
+def staged_run(mission: Mission, out_dir: Union[str, Path], plot: bool, run: Callable[[Path], dict[str, Any]],
+               report: Optional[Callable[[str], None]] = None, within: Optional[Union[str, Path]] = None,
+               ) -> dict[str, Any]:
+    """``run(target)`` with ``out_dir`` locked, so that an earlier run's results there survive this one
+    until it has finished.
+
+    When ``out_dir`` holds no earlier run's files (or ``within`` is given: a campaign's sample), the
+    target is ``out_dir`` itself. Otherwise it is the staging folder ``<out>.unfinished`` beside it
+    (:func:`~master.output.folder.unfinished_path`, locked too): a finished run's files are then
+    moved into ``out_dir``, replacing the earlier run's (only those orbatt wrote); a run that
+    fails or is interrupted leaves the earlier results as they were and its own in the staging
+    folder, and ``report`` says where. Returns the run's manifest.
+    """
+    say = report or _quiet
+    with OutputFolder(out_dir, report=report, within=within) as dest:
+        if within is not None or not dest.owned:
+            return run(dest.path)
+        # a file of the user's where this run will write is refused now, not after the run
+        _check_destination(dest, mission, plot)
+        subfolders = [mission.folder(n) for n in mission.names if mission.folder(n)]
+        with OutputFolder(unfinished_path(dest.path), report=report, option="--out (its .unfinished folder)") as stage:
+            try:
+                manifest = run(stage.path)
+            except BaseException:
+                if stage.exists(stage.manifest):
+                    say(f"the earlier results in {dest.path}/ are as they were; this run's results so far "
+                        f"are in {stage.path}/")
+                raise
+            stale = _stale_chasers(dest, mission)
+            publish(stage, dest, subfolders)
+            _clear_stale(dest, stale, False, report)
+        with contextlib.suppress(OSError):
+            stage.path.rmdir()              # only when empty (orbatt's files all moved)
+        return moved_paths(manifest, stage.path, dest.path)
+
+
+def _check_destination(dest: OutputFolder, mission: Mission, plot: bool) -> None:
+    """Claim in ``dest`` the files a run of ``mission`` writes (before the run, as an unstaged run does)."""
+    if mission.formation:
+        dest.claim(("manifest.json",) + (FORMATION_FIGURES if plot else ()))
+    for name in mission.names:
+        sub = mission.folder(name)
+        names = RUN_FILES + (FIGURE_FILES if plot else ())
+        if not sub:
+            dest.claim(names)
+            continue
+        if (dest.path / sub).is_dir() and not (dest.path / sub).is_symlink():
+            with OutputFolder(dest.path / sub, lock=False, within=dest.path, option=f"--out (chaser {name})") as f:
+                f.claim(names)
 
 
 def new_manifest(mission: Mission, name: Optional[str], backend: str, fmu_overrides: Optional[Mapping[str, str]],

@@ -45,7 +45,7 @@ import threading
 import time
 from pathlib import Path
 from types import FrameType
-from typing import Any, Callable, Literal, Mapping, Optional, Sequence, Union
+from typing import Any, Callable, Literal, Mapping, Optional, Sequence, Union, cast
 
 from ..config.mission import Mission
 from ..errors import EXIT_INTERRUPTED, FMUFault, OrbattError, Terminated
@@ -53,6 +53,7 @@ from ..fmi import monitor
 from ..fmi.archive import new_extraction_dir
 from ..output.folder import OutputFolder
 from ..output.results import now
+from .run import staged_run
 
 #: [s] wall time between two looks of the parent at the child
 POLL_S = 0.1
@@ -316,17 +317,27 @@ def run_mission_supervised(mission: Mission, out_dir: Union[str, Path], fmi_time
     run, :class:`~master.errors.Terminated` after SIGTERM) or :class:`~master.errors.FMUFault`
     for a crash, an FMI call timeout or the time limit, after the manifest says how it ended.
     """
-    with OutputFolder(out_dir, report=report, within=within) as folder:   # within: a campaign's folder
-        end = run_in_child("master.engine.run:run_mission", (mission, str(out_dir)),
+    def go(target: Path) -> dict[str, Any]:
+        return _supervised(mission, target, fmi_timeout_s, time_limit_s, report, within, run_kwargs)
+    # the parent holds the lock of --out (and of the staging folder beside it, staged_run)
+    return staged_run(mission, out_dir, run_kwargs.get("plot", True), go, report, within)
+
+
+def _supervised(mission: Mission, target: Path, fmi_timeout_s: float, time_limit_s: Optional[float],
+                report: Optional[Callable[[str], None]], within: Optional[Union[str, Path]],
+                run_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The child's run into ``target`` (locked by the caller); the manifest says how it ended."""
+    with OutputFolder(target, lock=False, report=report, within=within) as folder:
+        end = run_in_child("master.engine.run:run_mission", (mission, str(target)),
                            dict(run_kwargs, lock=False, report=report and say_on_stderr),
                            fmi_timeout_s=fmi_timeout_s, time_limit_s=time_limit_s)
         if end.how == "ok":
-            return end.value
+            return cast(dict[str, Any], end.value)
         man = record_end(folder, end) if end.writing else None
     kept = (man or {}).get("ended", {}).get("results_kept_to_s")
     if kept is not None and end.how in ("signal", "exit", "fmi-timeout", "time-limit"):
         end.error = FMUFault(f"{end.error}; results up to t = {kept:.6g} s are kept in "
-                             f"{Path(out_dir) / 'results.csv'}")
+                             f"{Path(target) / 'results.csv'}")
     if end.how == "interrupted":
         raise KeyboardInterrupt
     if end.how == "terminated":

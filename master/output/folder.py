@@ -35,7 +35,7 @@ import shutil
 import socket
 import stat
 from pathlib import Path, PurePosixPath
-from typing import IO, Any, Callable, Iterable, Iterator, Literal, Optional, Union
+from typing import IO, Any, Callable, Iterable, Iterator, Literal, Optional, Sequence, Union
 
 from ..errors import OutputFolderError
 
@@ -528,3 +528,54 @@ def write_figures(folder: OutputFolder, draw: Callable[[Path], Iterable[Union[st
         for p in paths:
             folder.adopt(p, p.name)
     return names
+
+
+def unfinished_path(out: Union[str, Path]) -> Path:
+    """Where a run into ``out`` that holds an earlier run's results writes until it has finished:
+    the folder ``<out>.unfinished`` beside it (an output folder of its own, with the same rules)."""
+    p = Path(out)
+    if p.name in ("", ".", ".."):
+        p = p.resolve()
+    return p.with_name(p.name + ".unfinished")
+
+
+def publish(stage: OutputFolder, dest: OutputFolder, subfolders: Sequence[str] = ()) -> None:
+    """Move a finished run's files from the open staging folder ``stage`` into the open folder
+    ``dest``, replacing the earlier run's files there (only those orbatt wrote).
+
+    ``subfolders`` are a formation's chaser folders (each an output folder of its own, in both).
+    Every name is claimed in ``dest`` before anything is moved or removed (a file of the user's
+    refuses the move with one line, and the earlier results stay). Paths into the staging folder
+    in the manifests (``figures``) are rewritten to ``dest``; each manifest is written last, the
+    top one after the chasers'. Emptied chaser folders of the staging folder are removed.
+    """
+    pairs: list[tuple[OutputFolder, OutputFolder]] = []
+    with contextlib.ExitStack() as stack:
+        for sub in ("", *subfolders):
+            src = stage if not sub else stack.enter_context(OutputFolder(stage.path / sub, lock=False))
+            dst = dest if not sub else stack.enter_context(OutputFolder(
+                dest.path / sub, lock=False, within=dest.path, option=f"--out (chaser {sub})"))
+            src.owned = src._previous_files()       # what the run wrote there (its manifest's files)
+            src.files, src._listed = set(src.owned), set(src.owned)
+            dst.claim(sorted(src.files | {src.manifest}))
+            pairs.append((src, dst))
+        for src, dst in reversed(pairs):
+            data = moved_paths(json.loads(src.read_bytes(src.manifest)), stage.path, dest.path)
+            dst.clear()
+            for name in sorted(src.files - {src.manifest}):
+                dst.adopt(src.path / name, name)
+            dst.write_manifest(data)
+            src.clear([src.manifest])
+            src._unlink(RECORD)
+    for sub in subfolders:
+        with contextlib.suppress(OSError):
+            (stage.path / sub).rmdir()
+
+
+def moved_paths(manifest: dict[str, Any], old: Union[str, Path], new: Union[str, Path]) -> dict[str, Any]:
+    """``manifest`` with its ``figures`` paths under folder ``old`` moved to folder ``new``."""
+    o, n = str(old), str(new)
+    if isinstance(manifest.get("figures"), list):
+        manifest["figures"] = [n + str(p)[len(o):] if str(p) == o or str(p).startswith(o + os.sep) else p
+                               for p in manifest["figures"]]
+    return manifest
