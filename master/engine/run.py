@@ -233,12 +233,50 @@ def run_mission(mission: Mission, out_dir: Union[str, Path], fmu_overrides: Opti
                     else mans[mission.names[0]])
         _simulate(top, folders, mission, system, manifest, mans, progress, report)
         if plot:
-            paths = draw_spacecraft_figures(folders, progress, manifests=mans)
-            if mission.formation:
-                paths += [str(top.path / n) for n in write_figures(top, lambda d: plot_formation(top.path, dest=d))]
-                manifest["figures"] = paths
-                top.write_manifest(manifest)
+            try:
+                paths = draw_spacecraft_figures(folders, progress, manifests=mans)
+                if mission.formation:
+                    paths += [str(top.path / n)
+                              for n in write_figures(top, lambda d: plot_formation(top.path, dest=d))]
+                    manifest["figures"] = paths
+                    top.write_manifest(manifest)
+            except KeyboardInterrupt:
+                _figures_interrupted(top, folders, manifest, mans)
+                raise
         return manifest
+
+
+#: A manifest's note when Ctrl-C came while the figures were drawn (the simulation had finished).
+FIGURES_INTERRUPTED = "interrupted while drawing the figures: `orbatt plot` of this folder draws them"
+
+
+def _figures_interrupted(top: OutputFolder, folders: dict[str, OutputFolder], manifest: dict[str, Any],
+                         mans: dict[str, dict[str, Any]]) -> None:
+    """Every manifest lists the figures that were written before Ctrl-C and says how to draw the rest."""
+    drawn: list[str] = []
+    for name, folder in folders.items():
+        m = mans[name]
+        have = [str(folder.path / n) for n in FIGURE_FILES if n in folder.files]
+        m.update(figures=have, figures_interrupted=True, figures_note=FIGURES_INTERRUPTED)
+        drawn += have
+        if m is not manifest:
+            folder.write_manifest(m)
+    if all(f is not top for f in folders.values()):      # a formation: its own figures too
+        drawn += [str(top.path / n) for n in FORMATION_FIGURES if n in top.files]
+    manifest.update(figures=drawn, figures_interrupted=True, figures_note=FIGURES_INTERRUPTED)
+    top.write_manifest(manifest)
+
+
+def _figures_note(path: Path) -> Optional[str]:
+    """The console line for a run in ``path`` whose figures Ctrl-C stopped (None: not that case)."""
+    try:
+        m = json.loads((path / "manifest.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not (isinstance(m, dict) and m.get("finished") and m.get("figures_interrupted")):
+        return None
+    return (f"the run finished; interrupted while drawing the figures ({len(m.get('figures') or [])} written): "
+            f"`orbatt plot {path}` draws them")
 
 
 def staged_run(mission: Mission, out_dir: Union[str, Path], plot: bool, run: Callable[[Path], dict[str, Any]],
@@ -257,24 +295,45 @@ def staged_run(mission: Mission, out_dir: Union[str, Path], plot: bool, run: Cal
     say = report or _quiet
     with OutputFolder(out_dir, report=report, within=within) as dest:
         if within is not None or not dest.owned:
-            return run(dest.path)
+            try:
+                return run(dest.path)
+            except KeyboardInterrupt:
+                note = _figures_note(dest.path)
+                if note:
+                    say(note)
+                raise
         # a file of the user's where this run will write is refused now, not after the run
         _check_destination(dest, mission, plot)
         subfolders = [mission.folder(n) for n in mission.names if mission.folder(n)]
         with OutputFolder(unfinished_path(dest.path), report=report, option="--out (its .unfinished folder)") as stage:
             try:
                 manifest = run(stage.path)
+            except KeyboardInterrupt:
+                if _figures_note(stage.path) is None:      # the simulation did not finish
+                    _keep_earlier(dest, stage, say)
+                    raise
+                manifest = {}                               # it did: its results replace the earlier ones
+                interrupted = True
             except BaseException:
-                if stage.exists(stage.manifest):
-                    say(f"the earlier results in {dest.path}/ are as they were; this run's results so far "
-                        f"are in {stage.path}/")
+                _keep_earlier(dest, stage, say)
                 raise
+            else:
+                interrupted = False
             stale = _stale_chasers(dest, mission)
             publish(stage, dest, subfolders)
             _clear_stale(dest, stale, False, report)
         with contextlib.suppress(OSError):
             stage.path.rmdir()              # only when empty (orbatt's files all moved)
+        if interrupted:
+            say(_figures_note(dest.path) or "interrupted while drawing the figures")
+            raise KeyboardInterrupt
         return moved_paths(manifest, stage.path, dest.path)
+
+
+def _keep_earlier(dest: OutputFolder, stage: OutputFolder, say: Callable[[str], None]) -> None:
+    """The line for a run that failed over an earlier run's results (which stay as they were)."""
+    if stage.exists(stage.manifest):
+        say(f"the earlier results in {dest.path}/ are as they were; this run's results so far are in {stage.path}/")
 
 
 def _check_destination(dest: OutputFolder, mission: Mission, plot: bool) -> None:

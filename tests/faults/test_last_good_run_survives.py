@@ -126,3 +126,31 @@ def test_a_formation_over_a_finished_formation_replaces_every_chaser_folder(tmp_
         m = json.loads((out / n / "manifest.json").read_text())
         assert m["finished"] is True and set(m["files"]) == set(first[n])
         assert (out / n / "results.csv").read_bytes() != first[n]["results.csv"]
+
+
+@pytest.mark.parametrize("earlier", [False, True])
+def test_ctrl_c_while_drawing_says_which_figures_exist_and_how_to_draw_the_rest(tmp_path, monkeypatch, earlier):
+    """Issue 23 point 4: the simulation finished, Ctrl-C came in the figures: the manifest says
+    finished, figures_interrupted and the figures written (none here), the console how to draw them;
+    over an earlier run, the finished results replace it."""
+    import master.output.formation_plots as fp
+    from master.engine.run import run_scenario
+    scen = ROOT / "scenarios" / "paper_guidance_only.toml"
+    out = tmp_path / "out"
+    if earlier:
+        run_scenario(scen, out, overrides=["run.orbits=0.05"], progress=False, plot=False)
+
+    def ctrl_c(*a, **k):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(fp, "plot_run", ctrl_c)
+    said = []
+    with pytest.raises(KeyboardInterrupt):
+        run_scenario(scen, out, overrides=["run.orbits=0.1"], progress=False, plot=True, report=said.append)
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["finished"] is True and m["scenario"]["run"]["orbits"] == 0.1
+    assert m["figures_interrupted"] is True and m["figures"] == []
+    assert "orbatt plot" in m["figures_note"]
+    assert said[-1] == (f"the run finished; interrupted while drawing the figures (0 written): "
+                        f"`orbatt plot {out}` draws them")
+    assert not (tmp_path / "out.unfinished").exists()
+    assert (out / "results.csv").is_file() and not (out / RECORD).exists() and not (out / LOCK).exists()
