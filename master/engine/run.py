@@ -48,7 +48,7 @@ from ..config.parameters import role_parameters
 from ..config.scenario import Scenario
 from ..errors import OrbattError
 from ..fmi import monitor
-from ..output.folder import OutputFolder, write_figures
+from ..output.folder import OutputFolder, moved_paths, publish, unfinished_path, write_figures
 from ..output.formation_plots import FORMATION_FIGURES, draw_spacecraft_figures, plot_formation
 from ..output.plots import FIGURE_FILES
 from ..output.results import Recorder, now, package_versions
@@ -199,11 +199,18 @@ def run_mission(mission: Mission, out_dir: Union[str, Path], fmu_overrides: Opti
         Subclasses, with one-line messages; KeyboardInterrupt is re-raised after
         everything is written.
     """
+    if lock:
+        return staged_run(mission, out_dir, plot, lambda target: run_mission(
+            mission, target, fmu_overrides, backend, progress, plot, report, lock=False), report)
     with contextlib.ExitStack() as stack:
         top = stack.enter_context(OutputFolder(out_dir, lock=lock, report=report))
         if not os.access(top.path, os.W_OK):
             raise OrbattError(f"--out {top.path}: the output folder is not writable")
         system = MissionSystem(mission, fmu_overrides, backend=backend, report=report)
+        for line in system.notes:
+            (report or _quiet)(line)
+        for line in system.warnings:
+            (report or _quiet)(f"warning: {line}")
         try:
             folders = _open_folders(stack, top, mission, plot, lock, report)
             stale = _stale_chasers(top, mission)
@@ -224,14 +231,124 @@ def run_mission(mission: Mission, out_dir: Union[str, Path], fmu_overrides: Opti
                 for name, member in system.members}
         manifest = (new_manifest(mission, None, backend, fmu_overrides, system) if mission.formation
                     else mans[mission.names[0]])
-        _simulate(top, folders, mission, system, manifest, mans, progress)
+        _simulate(top, folders, mission, system, manifest, mans, progress, report)
         if plot:
-            paths = draw_spacecraft_figures(folders, progress, manifests=mans)
-            if mission.formation:
-                paths += [str(top.path / n) for n in write_figures(top, lambda d: plot_formation(top.path, dest=d))]
-                manifest["figures"] = paths
-                top.write_manifest(manifest)
+            try:
+                paths = draw_spacecraft_figures(folders, progress, manifests=mans)
+                if mission.formation:
+                    paths += [str(top.path / n)
+                              for n in write_figures(top, lambda d: plot_formation(top.path, dest=d))]
+                    manifest["figures"] = paths
+                    top.write_manifest(manifest)
+            except KeyboardInterrupt:
+                _figures_interrupted(top, folders, manifest, mans)
+                raise
         return manifest
+
+
+#: A manifest's note when Ctrl-C came while the figures were drawn (the simulation had finished).
+FIGURES_INTERRUPTED = "interrupted while drawing the figures: `orbatt plot` of this folder draws them"
+
+
+def _figures_interrupted(top: OutputFolder, folders: dict[str, OutputFolder], manifest: dict[str, Any],
+                         mans: dict[str, dict[str, Any]]) -> None:
+    """Every manifest lists the figures that were written before Ctrl-C and says how to draw the rest."""
+    drawn: list[str] = []
+    for name, folder in folders.items():
+        m = mans[name]
+        have = [str(folder.path / n) for n in FIGURE_FILES if n in folder.files]
+        m.update(figures=have, figures_interrupted=True, figures_note=FIGURES_INTERRUPTED)
+        drawn += have
+        if m is not manifest:
+            folder.write_manifest(m)
+    if all(f is not top for f in folders.values()):      # a formation: its own figures too
+        drawn += [str(top.path / n) for n in FORMATION_FIGURES if n in top.files]
+    manifest.update(figures=drawn, figures_interrupted=True, figures_note=FIGURES_INTERRUPTED)
+    top.write_manifest(manifest)
+
+
+def _figures_note(path: Path) -> Optional[str]:
+    """The console line for a run in ``path`` whose figures Ctrl-C stopped (None: not that case)."""
+    try:
+        m = json.loads((path / "manifest.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not (isinstance(m, dict) and m.get("finished") and m.get("figures_interrupted")):
+        return None
+    return (f"the run finished; interrupted while drawing the figures ({len(m.get('figures') or [])} written): "
+            f"`orbatt plot {path}` draws them")
+
+
+def staged_run(mission: Mission, out_dir: Union[str, Path], plot: bool, run: Callable[[Path], dict[str, Any]],
+               report: Optional[Callable[[str], None]] = None, within: Optional[Union[str, Path]] = None,
+               ) -> dict[str, Any]:
+    """``run(target)`` with ``out_dir`` locked, so that an earlier run's results there survive this one
+    until it has finished.
+
+    When ``out_dir`` holds no earlier run's files (or ``within`` is given: a campaign's sample), the
+    target is ``out_dir`` itself. Otherwise it is the staging folder ``<out>.unfinished`` beside it
+    (:func:`~master.output.folder.unfinished_path`, locked too): a finished run's files are then
+    moved into ``out_dir``, replacing the earlier run's (only those orbatt wrote); a run that
+    fails or is interrupted leaves the earlier results as they were and its own in the staging
+    folder, and ``report`` says where. Returns the run's manifest.
+    """
+    say = report or _quiet
+    with OutputFolder(out_dir, report=report, within=within) as dest:
+        if within is not None or not dest.owned:
+            try:
+                return run(dest.path)
+            except KeyboardInterrupt:
+                note = _figures_note(dest.path)
+                if note:
+                    say(note)
+                raise
+        # a file of the user's where this run will write is refused now, not after the run
+        _check_destination(dest, mission, plot)
+        subfolders = [mission.folder(n) for n in mission.names if mission.folder(n)]
+        with OutputFolder(unfinished_path(dest.path), report=report, option="--out (its .unfinished folder)") as stage:
+            try:
+                manifest = run(stage.path)
+            except KeyboardInterrupt:
+                if _figures_note(stage.path) is None:      # the simulation did not finish
+                    _keep_earlier(dest, stage, say)
+                    raise
+                manifest = {}                               # it did: its results replace the earlier ones
+                interrupted = True
+            except BaseException:
+                _keep_earlier(dest, stage, say)
+                raise
+            else:
+                interrupted = False
+            stale = _stale_chasers(dest, mission)
+            publish(stage, dest, subfolders)
+            _clear_stale(dest, stale, False, report)
+        with contextlib.suppress(OSError):
+            stage.path.rmdir()              # only when empty (orbatt's files all moved)
+        if interrupted:
+            say(_figures_note(dest.path) or "interrupted while drawing the figures")
+            raise KeyboardInterrupt
+        return moved_paths(manifest, stage.path, dest.path)
+
+
+def _keep_earlier(dest: OutputFolder, stage: OutputFolder, say: Callable[[str], None]) -> None:
+    """The line for a run that failed over an earlier run's results (which stay as they were)."""
+    if stage.exists(stage.manifest):
+        say(f"the earlier results in {dest.path}/ are as they were; this run's results so far are in {stage.path}/")
+
+
+def _check_destination(dest: OutputFolder, mission: Mission, plot: bool) -> None:
+    """Claim in ``dest`` the files a run of ``mission`` writes (before the run, as an unstaged run does)."""
+    if mission.formation:
+        dest.claim(("manifest.json",) + (FORMATION_FIGURES if plot else ()))
+    for name in mission.names:
+        sub = mission.folder(name)
+        names = RUN_FILES + (FIGURE_FILES if plot else ())
+        if not sub:
+            dest.claim(names)
+            continue
+        if (dest.path / sub).is_dir() and not (dest.path / sub).is_symlink():
+            with OutputFolder(dest.path / sub, lock=False, within=dest.path, option=f"--out (chaser {name})") as f:
+                f.claim(names)
 
 
 def new_manifest(mission: Mission, name: Optional[str], backend: str, fmu_overrides: Optional[Mapping[str, str]],
@@ -258,13 +375,30 @@ def new_manifest(mission: Mission, name: Optional[str], backend: str, fmu_overri
         what = {"formation": mission.name, "spacecraft": name} if mission.formation else {}
         what["scenario"] = sc.to_dict()
         warnings = sc.warnings
+    warnings = tuple(warnings) + tuple(w for w in system.warnings if w not in warnings)
     return {"scenario_file": mission.source, **what, "algorithm": sc.run.algorithm,
             "backend": backend, "fmu_overrides": dict(fmu_overrides or {}),
             "versions": package_versions(), "start": now(), "end": None,
             "finished": False, "interrupted": False, "error": None,
             "warnings": list(warnings), "fmus": system.fmu_info,
             "parameters_not_in_fmu": system.skipped_parameters,
+            "parameters_mapped": {inst: p.mapped for inst, p in _parameters(system).items() if p.mapped},
             "fmi_exchange": getattr(system, "exchange", None)}
+
+
+def _quiet(line: str) -> None:
+    """Where notes go without a ``report`` callback: nowhere."""
+
+
+def _parameters(system: Union[System, MissionSystem]) -> dict[str, Any]:
+    """Instance → :class:`~master.config.parameters.FMUParameters` of every member (FMI and core)."""
+    if isinstance(system, MissionSystem):
+        out: dict[str, Any] = {}
+        for n, s in system.members:
+            pre = f"{n}." if system.labels.get(n) else ""
+            out.update({pre + i: p for i, p in _parameters(s).items()})
+        return out
+    return dict(getattr(system, "parameters", {}))
 
 
 def _open_folders(stack: contextlib.ExitStack, top: OutputFolder, mission: Mission, plot: bool, lock: bool,
@@ -332,8 +466,22 @@ def _start(mission: Mission, system: MissionSystem, folders: dict[str, OutputFol
     return lambda progress: interleave(loops, progress)
 
 
+#: A run whose first this many attitude checks all fail gets a warning (the pointing limit is implausible).
+NEVER_PASSES = 200
+
+
+def never_passes_warning(sc: Scenario, failed: int) -> str:
+    """The warning for a run none of whose first ``failed`` attitude checks passed."""
+    lim = sc.spacecraft.pointing_limit_deg
+    hint = f" (in radians? {lim:g} rad is {math.degrees(lim):.3g} deg)" if 0.0 < lim <= math.pi else ""
+    return (f"{sc.source}: spacecraft.pointing_limit_deg = {lim:g} deg: none of the first {failed} attitude "
+            f"checks passed, nothing has fired: the limit is probably below the pointing error the attitude "
+            f"loop leaves at the end of a slew{hint}")
+
+
 def _simulate(top: OutputFolder, folders: dict[str, OutputFolder], mission: Mission, system: MissionSystem,
-              manifest: dict[str, Any], mans: dict[str, dict[str, Any]], progress: bool) -> None:
+              manifest: dict[str, Any], mans: dict[str, dict[str, Any]], progress: bool,
+              report: Optional[Callable[[str], None]] = None) -> None:
     """Run the spacecraft on one timeline; every manifest says how it ended (also on error or Ctrl-C)."""
     recs: dict[str, Recorder] = {}
     algos: dict[str, _Base] = {}
@@ -344,9 +492,19 @@ def _simulate(top: OutputFolder, folders: dict[str, OutputFolder], mission: Miss
             if m is not manifest:
                 folders[name].write_manifest(m)
         top.write_manifest(manifest)
+        scs = dict(mission.spacecraft)
+        warned: set[str] = set()
         with _StopOnInterrupt() as stopper, _progress_bar(mission.base, progress) as update:
             def prog(t: float) -> None:
                 stopper.check()
+                for name, r in recs.items():
+                    if name not in warned and r.events["check_pass"] == 0 and r.events["check_fail"] >= NEVER_PASSES:
+                        warned.add(name)
+                        w = never_passes_warning(scs[name], r.events["check_fail"])
+                        w = f"chaser '{name}': {w}" if mission.formation else w
+                        (report or _quiet)(f"warning: {w}")
+                        for m in {id(x): x for x in (mans[name], manifest)}.values():
+                            m["warnings"].append(w)
                 fired = sum(r.events["fire_start"] for r in recs.values())
                 failed = sum(r.events["check_fail"] for r in recs.values())
                 update(t, f"{many}fired {fired}, failed checks {failed}")
