@@ -166,6 +166,7 @@ typedef int PyGILState_STATE;           /* an enum in Python.h: int-sized */
     X(PyObject *, PyObject_CallMethod, (PyObject *, const char *, const char *, ...)) \
     X(PyObject *, PyObject_CallFunctionObjArgs, (PyObject *, ...)) \
     X(PyObject *, PyObject_GetAttr, (PyObject *, PyObject *)) \
+    X(int, PyObject_SetAttr, (PyObject *, PyObject *, PyObject *)) \
     X(PyObject *, PyObject_Str, (PyObject *)) \
     X(int, PyObject_IsTrue, (PyObject *)) \
     X(void, Py_DecRef, (PyObject *)) \
@@ -182,6 +183,7 @@ typedef int PyGILState_STATE;           /* an enum in Python.h: int-sized */
     X(PyObject *, PyList_GetItem, (PyObject *, Py_ssize_t)) \
     X(int, PyList_SetItem, (PyObject *, Py_ssize_t, PyObject *)) \
     X(PyObject *, PyLong_FromUnsignedLong, (unsigned long)) \
+    X(long, PyLong_AsLong, (PyObject *)) \
     X(PyObject *, PyFloat_FromDouble, (double)) \
     X(double, PyFloat_AsDouble, (PyObject *)) \
     X(PyObject *, Py_CompileString, (const char *, const char *, int)) \
@@ -192,6 +194,7 @@ typedef int PyGILState_STATE;           /* an enum in Python.h: int-sized */
 static struct {
     PY_API(PY_DECLARE)
     PyObject *none;                      /* Py_None (the data symbol _Py_NoneStruct) */
+    PyObject *true_;                     /* Py_True (the data symbol _Py_TrueStruct) */
     void (*set_home)(const wchar_t *);   /* Py_SetPythonHome: 3.10 to 3.15, NULL after */
 } py;
 static int have_fast_api;                /* every function of PY_API resolved */
@@ -211,6 +214,9 @@ static const char *resolve_python_api(void *scope)
     py.none = dlsym(scope, "_Py_NoneStruct");
     if (!py.none && !missing)
         missing = "_Py_NoneStruct";
+    py.true_ = dlsym(scope, "_Py_TrueStruct");
+    if (!py.true_ && !missing)
+        missing = "_Py_TrueStruct";
     *(void **)&py.set_home = dlsym(scope, "Py_SetPythonHome");
     have_fast_api = missing == NULL;
     return missing;
@@ -795,7 +801,7 @@ FMI2_Export const char *fmi2GetVersion(void)
  * (a PortSlave, which registers itself as it is created), the Python objects of the fast
  * path below. Every function unwraps it.
  */
-#define KEYS 8                          /* value-reference tuples cached per instance */
+#define KEYS 16                         /* value-reference tuples cached per instance */
 #define KEY_VRS 32                      /* longest vr list the fast path takes */
 
 typedef struct {
@@ -803,9 +809,15 @@ typedef struct {
     PyObject *slave;                    /* the slave object, or NULL: every call is forwarded */
     PyObject *queue;                    /* its log queue (pythonfmu drains it after each call) */
     PyObject *s_get, *s_set, *s_step;   /* method names */
+    PyObject *s_dirty, *s_failed, *s_direct, *s_values, *s_in_init;    /* attribute names of the direct path */
     PyObject *m_get, *m_set, *m_step;   /* the slave's bound methods (looked up once, not per call) */
-    struct { size_t n; fmi2ValueReference vr[KEY_VRS]; PyObject *key; } keys[KEYS];
+    PyObject *m_direct;                 /* the slave's _direct (asked once per tuple of vrs) */
+    PyObject *values;                   /* the slave's list `v` of variable values (direct path) */
+    /* direct (the slave's _direct): -1 not asked yet, 0 call get_real / set_real; 1 or 2: write
+     * `values` here, and read them here while the slave's _dirty (1) or _in_init (2) is false */
+    struct { size_t n; fmi2ValueReference vr[KEY_VRS]; PyObject *key; int direct; } keys[KEYS];
     int nkeys;
+    unsigned next_evict;                /* the entry a new tuple replaces once all are taken */
     fmi2Real last_ok;                   /* fmi2LastSuccessfulTime of the fast fmi2DoStep */
     int have_last_ok;
     fmi2CallbackFunctions cb;
@@ -833,6 +845,10 @@ static void drop_slave(orbatt_component *oc)
     Py_CLEAR(oc->m_get);
     Py_CLEAR(oc->m_set);
     Py_CLEAR(oc->m_step);
+    Py_CLEAR(oc->m_direct);
+    Py_CLEAR(oc->values);
+    for (int k = 0; k < oc->nkeys; k++)
+        oc->keys[k].direct = -1;        /* asked again of the next slave object */
 }
 
 static void claim_slave(orbatt_component *oc)
@@ -869,6 +885,17 @@ static void claim_slave(orbatt_component *oc)
     oc->m_get = m_get;
     oc->m_set = m_set;
     oc->m_step = m_step;
+    /* the direct path: a PortSlave's value list and its _direct (absent: always call) */
+    PyObject *values = py.PyObject_GetAttr(slave, oc->s_values);
+    PyObject *m_direct = values ? py.PyObject_GetAttr(slave, oc->s_direct) : NULL;
+    if (values && m_direct && py.PyList_Size(values) >= 0) {
+        oc->values = values;
+        oc->m_direct = m_direct;
+    } else {
+        Py_XDECREF(values);
+        Py_XDECREF(m_direct);
+    }
+    py.PyErr_Clear();
 }
 
 static void fast_setup(orbatt_component *oc, fmi2String name, const fmi2CallbackFunctions *cb)
@@ -879,7 +906,13 @@ static void fast_setup(orbatt_component *oc, fmi2String name, const fmi2Callback
     oc->s_get = py.PyUnicode_InternFromString("get_real");
     oc->s_set = py.PyUnicode_InternFromString("set_real");
     oc->s_step = py.PyUnicode_InternFromString("do_step");
-    if (oc->s_get && oc->s_set && oc->s_step && oc->name)
+    oc->s_dirty = py.PyUnicode_InternFromString("_dirty");
+    oc->s_failed = py.PyUnicode_InternFromString("_failed");
+    oc->s_direct = py.PyUnicode_InternFromString("_direct");
+    oc->s_values = py.PyUnicode_InternFromString("v");
+    oc->s_in_init = py.PyUnicode_InternFromString("_in_init");
+    if (oc->s_get && oc->s_set && oc->s_step && oc->s_dirty && oc->s_failed && oc->s_direct
+        && oc->s_values && oc->s_in_init && oc->name)
         claim_slave(oc);
     py.PyErr_Clear();
     py.PyGILState_Release(g);
@@ -893,11 +926,48 @@ static void fast_release(orbatt_component *oc)
         Py_XDECREF(oc->s_get);
         Py_XDECREF(oc->s_set);
         Py_XDECREF(oc->s_step);
+        Py_XDECREF(oc->s_dirty);
+        Py_XDECREF(oc->s_failed);
+        Py_XDECREF(oc->s_direct);
+        Py_XDECREF(oc->s_values);
+        Py_XDECREF(oc->s_in_init);
         for (int k = 0; k < oc->nkeys; k++)
             Py_XDECREF(oc->keys[k].key);
         py.PyGILState_Release(g);
     }
     free(oc->name);
+}
+
+/* The cache entry of the value references vr[0..n-1]: its tuple (borrowed) and whether the
+ * direct path may take them (asked of the slave's _direct once); NULL on error. */
+static PyObject *vr_key(orbatt_component *oc, const fmi2ValueReference vr[], size_t n);
+
+static PyObject *vr_key_direct(orbatt_component *oc, const fmi2ValueReference vr[], size_t n, int *direct)
+{
+    *direct = 0;
+    int k = 0;
+    while (k < oc->nkeys && !(oc->keys[k].n == n && memcmp(oc->keys[k].vr, vr, n * sizeof vr[0]) == 0))
+        k++;
+    if (k == oc->nkeys) {
+        if (!vr_key(oc, vr, n))
+            return NULL;
+        for (k = 0; k < oc->nkeys; k++)
+            if (oc->keys[k].n == n && memcmp(oc->keys[k].vr, vr, n * sizeof vr[0]) == 0)
+                break;
+    }
+    if (oc->keys[k].direct < 0) {
+        int ok = 0;
+        if (oc->m_direct) {
+            PyObject *res = py.PyObject_CallFunctionObjArgs(oc->m_direct, oc->keys[k].key, NULL);
+            long mode = res ? py.PyLong_AsLong(res) : 0;
+            Py_XDECREF(res);
+            ok = mode == 1 || mode == 2 ? (int)mode : 0;
+            py.PyErr_Clear();
+        }
+        oc->keys[k].direct = ok;
+    }
+    *direct = oc->keys[k].direct;
+    return oc->keys[k].key;
 }
 
 /* The tuple of value references vr[0..n-1] (borrowed from the cache; NULL on error). */
@@ -916,11 +986,15 @@ static PyObject *vr_key(orbatt_component *oc, const fmi2ValueReference vr[], siz
             return NULL;
         }
     }
-    int k = oc->nkeys < KEYS ? oc->nkeys++ : KEYS - 1;      /* full: replace the last entry */
+    /* full: replace the entries in turn (replacing always the same one made the step's two or
+     * three tuples evict each other at every call once initialisation had filled the cache
+     * with parameters set one by one: a new tuple and new ints per call) */
+    int k = oc->nkeys < KEYS ? oc->nkeys++ : (int)(oc->next_evict++ % KEYS);
     Py_XDECREF(oc->keys[k].key);
     oc->keys[k].n = n;
     memcpy(oc->keys[k].vr, vr, n * sizeof vr[0]);
     oc->keys[k].key = key;
+    oc->keys[k].direct = -1;
     return key;
 }
 
@@ -967,7 +1041,23 @@ static fmi2Status fast_get_real(orbatt_component *oc, const fmi2ValueReference v
 {
     fmi2Status st = fmi2OK;
     PyGILState_STATE g = py.PyGILState_Ensure();
-    PyObject *key = vr_key(oc, vr, n);
+    int direct;
+    PyObject *key = vr_key_direct(oc, vr, n, &direct);
+    if (key && direct) {
+        /* outputs up to date (get_real would compute nothing first): what it returns, read here */
+        PyObject *dirty = py.PyObject_GetAttr(oc->slave, direct == 1 ? oc->s_dirty : oc->s_in_init);
+        int is_dirty = dirty ? py.PyObject_IsTrue(dirty) : -1;
+        Py_XDECREF(dirty);
+        if (is_dirty == 0) {
+            for (size_t i = 0; i < n; i++)
+                v[i] = py.PyFloat_AsDouble(py.PyList_GetItem(oc->values, (Py_ssize_t)vr[i]));
+            if (py.PyErr_Occurred())
+                st = fast_error(oc, "fmi2GetReal");
+            py.PyGILState_Release(g);
+            return st;
+        }
+        py.PyErr_Clear();               /* dirty (or unreadable): get_real decides */
+    }
     PyObject *res = key ? py.PyObject_CallFunctionObjArgs(oc->m_get, key, NULL) : NULL;
     if (!res) {
         st = fast_error(oc, "fmi2GetReal");
@@ -996,7 +1086,21 @@ static fmi2Status fast_set_real(orbatt_component *oc, const fmi2ValueReference v
 {
     fmi2Status st = fmi2OK;
     PyGILState_STATE g = py.PyGILState_Ensure();
-    PyObject *key = vr_key(oc, vr, n);
+    int direct;
+    PyObject *key = vr_key_direct(oc, vr, n, &direct);
+    if (key && direct) {
+        /* what set_real does: the values into `v`, then _dirty = True, _failed = None */
+        for (size_t i = 0; i < n && st == fmi2OK; i++) {
+            PyObject *x = py.PyFloat_FromDouble(v[i]);
+            if (!x || py.PyList_SetItem(oc->values, (Py_ssize_t)vr[i], x) < 0)
+                st = fast_error(oc, "fmi2SetReal");
+        }
+        if (st == fmi2OK && (py.PyObject_SetAttr(oc->slave, oc->s_dirty, py.true_) < 0
+                             || py.PyObject_SetAttr(oc->slave, oc->s_failed, py.none) < 0))
+            st = fast_error(oc, "fmi2SetReal");
+        py.PyGILState_Release(g);
+        return st;
+    }
     PyObject *values = key ? py.PyList_New((Py_ssize_t)n) : NULL;
     for (size_t i = 0; values && i < n; i++) {
         PyObject *x = py.PyFloat_FromDouble(v[i]);

@@ -381,6 +381,23 @@ class PortSlave(Fmi2Slave):
         self._dirty = True
         self._failed = None    # new inputs: the next read recomputes and re-checks
 
+    def _direct(self, vrs):
+        """How the FMU's life-cycle library may serve fmi2GetReal and fmi2SetReal of the value
+        references ``vrs`` itself, on ``self.v`` (fmu_sources/native/lifecycle.c asks once per
+        tuple of value references), doing what :meth:`get_real` and :meth:`set_real` do
+        without the Python call: 0, never (a class that overrides either method, references
+        outside the variables, reads of :attr:`LAZY_OUTPUTS`, computed on reading); otherwise
+        a write stores float values into ``self.v`` and sets ``_dirty = True`` and
+        ``_failed = None``, and a read takes ``self.v[i]`` when :meth:`get_real` would compute
+        nothing first: while ``_dirty`` is false (1, a :attr:`FEEDTHROUGH` slave), or
+        ``_in_init`` is false (2, any other). So ``self.v`` is never rebound nor resized."""
+        cls = type(self)
+        n = len(self.v)
+        if not (cls.get_real is PortSlave.get_real and cls.set_real is PortSlave.set_real
+                and all(i.__class__ is int and 0 <= i < n for i in vrs) and self._lazy_vrs.isdisjoint(vrs)):
+            return 0
+        return 1 if self.FEEDTHROUGH else 2
+
     def _run(self, vrs):
         """slice(a, b) when ``vrs`` is a, a+1, …, b−1 within the variables, else None.
 

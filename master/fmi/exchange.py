@@ -144,7 +144,11 @@ def _load(path: Path) -> Any:
             continue
         os.close(fd)
         try:
-            return ctypes.CDLL(str(path))
+            # PyDLL, not CDLL: the calling thread keeps the GIL through the step's FMI calls, so a
+            # pythonfmu slave's PyGILState_Ensure (fmu_sources/native/lifecycle.c, pythonfmu's
+            # C++ layer) finds it held instead of taking it back from ctypes six times a step
+            # (ctypes docs: PyDLL "does not release the GIL during the function call")
+            return ctypes.PyDLL(str(path))
         except OSError:
             if attempt == 2:
                 raise
