@@ -809,10 +809,11 @@ typedef struct {
     PyObject *slave;                    /* the slave object, or NULL: every call is forwarded */
     PyObject *queue;                    /* its log queue (pythonfmu drains it after each call) */
     PyObject *s_get, *s_set, *s_step;   /* method names */
-    PyObject *s_dirty, *s_failed, *s_direct, *s_values, *s_in_init;    /* attribute names of the direct path */
+    PyObject *s_dirty, *s_failed, *s_direct, *s_values, *s_in_init, *s_init_failed, *s_lazy_stale;    /* attribute names of the direct path */
     PyObject *m_get, *m_set, *m_step;   /* the slave's bound methods (looked up once, not per call) */
     PyObject *m_direct;                 /* the slave's _direct (asked once per tuple of vrs) */
     PyObject *values;                   /* the slave's list `v` of variable values (direct path) */
+    int direct_step;                    /* the slave's _direct_step(): fmi2DoStep served here */
     /* direct (the slave's _direct): -1 not asked yet, 0 call get_real / set_real; 1 or 2: write
      * `values` here, and read them here while the slave's _dirty (1) or _in_init (2) is false */
     struct { size_t n; fmi2ValueReference vr[KEY_VRS]; PyObject *key; int direct; } keys[KEYS];
@@ -847,6 +848,7 @@ static void drop_slave(orbatt_component *oc)
     Py_CLEAR(oc->m_step);
     Py_CLEAR(oc->m_direct);
     Py_CLEAR(oc->values);
+    oc->direct_step = 0;
     for (int k = 0; k < oc->nkeys; k++)
         oc->keys[k].direct = -1;        /* asked again of the next slave object */
 }
@@ -891,6 +893,9 @@ static void claim_slave(orbatt_component *oc)
     if (values && m_direct && py.PyList_Size(values) >= 0) {
         oc->values = values;
         oc->m_direct = m_direct;
+        PyObject *res = py.PyObject_CallMethod(slave, "_direct_step", NULL);
+        oc->direct_step = res ? py.PyObject_IsTrue(res) == 1 : 0;
+        Py_XDECREF(res);
     } else {
         Py_XDECREF(values);
         Py_XDECREF(m_direct);
@@ -911,8 +916,10 @@ static void fast_setup(orbatt_component *oc, fmi2String name, const fmi2Callback
     oc->s_direct = py.PyUnicode_InternFromString("_direct");
     oc->s_values = py.PyUnicode_InternFromString("v");
     oc->s_in_init = py.PyUnicode_InternFromString("_in_init");
+    oc->s_init_failed = py.PyUnicode_InternFromString("_init_failed");
+    oc->s_lazy_stale = py.PyUnicode_InternFromString("_lazy_stale");
     if (oc->s_get && oc->s_set && oc->s_step && oc->s_dirty && oc->s_failed && oc->s_direct
-        && oc->s_values && oc->s_in_init && oc->name)
+        && oc->s_values && oc->s_in_init && oc->s_init_failed && oc->s_lazy_stale && oc->name)
         claim_slave(oc);
     py.PyErr_Clear();
     py.PyGILState_Release(g);
@@ -931,6 +938,8 @@ static void fast_release(orbatt_component *oc)
         Py_XDECREF(oc->s_direct);
         Py_XDECREF(oc->s_values);
         Py_XDECREF(oc->s_in_init);
+        Py_XDECREF(oc->s_init_failed);
+        Py_XDECREF(oc->s_lazy_stale);
         for (int k = 0; k < oc->nkeys; k++)
             Py_XDECREF(oc->keys[k].key);
         py.PyGILState_Release(g);
@@ -1124,6 +1133,27 @@ static fmi2Status fast_do_step(orbatt_component *oc, fmi2Real t, fmi2Real h)
 {
     fmi2Status st;
     PyGILState_STATE g = py.PyGILState_Ensure();
+    if (oc->direct_step) {
+        /* what do_step does for a stateless slave when no error is pending */
+        PyObject *f1 = py.PyObject_GetAttr(oc->slave, oc->s_init_failed);
+        PyObject *f2 = f1 ? py.PyObject_GetAttr(oc->slave, oc->s_failed) : NULL;
+        int pending = f1 && f2 ? (py.PyObject_IsTrue(f1) || py.PyObject_IsTrue(f2)) : 1;
+        Py_XDECREF(f1);
+        Py_XDECREF(f2);
+        if (!pending && !py.PyErr_Occurred()) {
+            st = fmi2OK;
+            if (py.PyObject_SetAttr(oc->slave, oc->s_lazy_stale, py.true_) < 0
+                || py.PyObject_SetAttr(oc->slave, oc->s_dirty, py.true_) < 0)
+                st = fast_error(oc, "fmi2DoStep");
+            else {
+                oc->last_ok = t + h;
+                oc->have_last_ok = 1;
+            }
+            py.PyGILState_Release(g);
+            return st;
+        }
+        py.PyErr_Clear();               /* an error to report: do_step logs it */
+    }
     PyObject *pt = py.PyFloat_FromDouble(t), *ph = py.PyFloat_FromDouble(h);
     PyObject *res = pt && ph ? py.PyObject_CallFunctionObjArgs(oc->m_step, pt, ph, NULL) : NULL;
     Py_XDECREF(pt);

@@ -139,6 +139,7 @@ class PortSlave(Fmi2Slave):
         # of a single index would return the bare value)
         outs = sorted(self._output_vrs)
         self._outputs_of = itemgetter(*outs, *outs[:1]) if outs else (lambda v: ())
+        self._output_list = tuple(outs)     # the indices of _outputs_of's values, in order
         for i, p in enumerate(self.PORTS):
             kw = dict(causality=_CAUSALITY[p.causality],
                       variability=_VARIABILITY[p.effective_variability],
@@ -302,12 +303,15 @@ class PortSlave(Fmi2Slave):
 
     def _refresh(self):
         if self.FEEDTHROUGH and self._dirty:
-            saved = self.v[:]           # one C-level copy per evaluation (hot path)
+            # the outputs alone, in one C call (hot path: a copy of all the values cost more)
+            saved = self._outputs_of(self.v)
             try:
                 self.compute()
                 self._check_outputs()
             except Exception:
-                self._restore_outputs(saved)   # keep the last valid outputs, never NaN
+                v = self.v                     # keep the last valid outputs, never NaN
+                for i, x in zip(self._output_list, saved):
+                    v[i] = x
                 raise
         self._dirty = False
 
@@ -397,6 +401,16 @@ class PortSlave(Fmi2Slave):
                 and all(i.__class__ is int and 0 <= i < n for i in vrs) and self._lazy_vrs.isdisjoint(vrs)):
             return 0
         return 1 if self.FEEDTHROUGH else 2
+
+    def _direct_step(self):
+        """True when the FMU's life-cycle library may serve fmi2DoStep itself, doing what
+        :meth:`do_step` does (fmu_sources/native/lifecycle.c asks once per slave object): a
+        :attr:`FEEDTHROUGH` slave that overrides neither :meth:`do_step` nor :meth:`advance`
+        (a stateless model: its outputs are computed when read). It then, while neither
+        ``_init_failed`` nor ``_failed`` is set (else it calls :meth:`do_step`), sets
+        ``_lazy_stale`` and ``_dirty`` to True."""
+        cls = type(self)
+        return bool(self.FEEDTHROUGH and cls.do_step is PortSlave.do_step and cls.advance is PortSlave.advance)
 
     def _run(self, vrs):
         """slice(a, b) when ``vrs`` is a, a+1, …, b−1 within the variables, else None.
