@@ -76,7 +76,13 @@
  * set_real and do_step from here with a cached tuple of value references and interned
  * method names, instead of pythonfmu's per-call lists, name lookup and log-queue strings
  * (about 1 us per call less; benchmarks/bench_attitude_step.py). The same methods of the
- * same object run, so values and statuses are those of pythonfmu's path; when the slave
+ * same object run, so values and statuses are those of pythonfmu's path. Where a PortSlave
+ * says so (its _direct, asked once per tuple of value references, and _direct_step, once per
+ * object), the call is served here on the slave's own list of values `v`, doing what the
+ * method would do: a write stores the floats and sets _dirty and _failed as set_real does;
+ * a read takes the values while get_real would compute nothing first; a stateless
+ * (feedthrough) slave's fmi2DoStep sets _lazy_stale and _dirty when no error is pending.
+ * Anything else (an error to report included) calls the method. When the slave
  * logged, an empty forwarded call lets pythonfmu pass the messages to the host's logger as
  * always. fmi2Reset takes the new slave object pythonfmu creates; fmi2GetRealStatus
  * (fmi2LastSuccessfulTime) answers for the fast fmi2DoStep. Every other function, and every
