@@ -123,8 +123,14 @@ def _check_pin(pin: str, backend: str, mission: Mission) -> None:
 def _print_run(out: Path, m: dict[str, Any]) -> None:
     """The lines ``orbatt run`` prints about a finished run (its manifest ``m``)."""
     s = m.get("summary", {})
-    print(f"results in {out}/ (results.csv, events.csv, manifest.json"
-          + (", figures" if m.get("figures") else "") + ")")
+    if m.get("chasers"):        # a formation: each chaser's files are in its own folder
+        names = list(m["chasers"])
+        print(f"results in {out}/: the formation's manifest.json" + (" and figures" if m.get("figures") else "")
+              + f"; each chaser's results.csv, events.csv, manifest.json"
+              + (" and figures" if m.get("figures") else "") + f" in {out}/<chaser>/ ({', '.join(names)})")
+    else:
+        print(f"results in {out}/ (results.csv, events.csv, manifest.json"
+              + (", figures" if m.get("figures") else "") + ")")
     print(f"simulated {s.get('simulated_time_s', 0):.0f} s in {m['wall_time_s']:.1f} s wall "
           f"({s.get('sim_seconds_per_wall_second') or 0:.0f}x real time); "
           f"firings {s.get('firings')}, "

@@ -241,8 +241,9 @@ def draw_spacecraft_figures(folders: dict[str, OutputFolder], progress: Optional
     """
     paths: list[str] = []
     for name, folder in folders.items():
-        def draw(d: Path, f: OutputFolder = folder) -> list[Path]:
-            return plot_run(f.path, dest=d, progress=progress or None)
+        label = name if len(folders) > 1 else ""        # the bar says whose figures it draws
+        def draw(d: Path, f: OutputFolder = folder, label: str = label) -> list[Path]:
+            return plot_run(f.path, dest=d, progress=progress or None, label=label)
         names = write_figures(folder, draw)
         man = manifests[name] if manifests is not None else json.loads(folder.read_bytes(folder.manifest))
         man["figures"] = [str(folder.path / n) for n in names]

@@ -541,7 +541,7 @@ def _check_manifest_shape(man: Path, data: dict[str, Any]) -> None:
             raise OrbattError(f"{man}: scenario.target.{key} is {x!r}, not a positive number (damaged)")
 
 
-def _figure_progress(progress: Union[None, bool, Callable[[str], None]], total: int
+def _figure_progress(progress: Union[None, bool, Callable[[str], None]], total: int, label: str = ""
                      ) -> tuple[Callable[[str], None], Callable[[], None], Callable[[], None]]:
     """(before(name), after(), close()) for the figure loop: progress is None, True (a tqdm bar) or a callable."""
     nothing = (lambda: None)
@@ -549,12 +549,12 @@ def _figure_progress(progress: Union[None, bool, Callable[[str], None]], total: 
         return progress, nothing, nothing
     if not progress:
         return (lambda name: None), nothing, nothing
-    bar = tqdm(total=total, unit="figure", desc="figures", leave=False)
+    bar = tqdm(total=total, unit="figure", desc=f"figures {label}".rstrip(), leave=False)
     return (lambda name: bar.set_postfix_str(name)), (lambda: bar.update(1)), bar.close
 
 
 def plot_run(out_dir: Union[str, Path], progress: Union[None, bool, Callable[[str], None]] = None,
-             dest: Union[None, str, Path] = None) -> list[Path]:
+             dest: Union[None, str, Path] = None, label: str = "") -> list[Path]:
     """Write the PNG figures of a run folder; returns their paths, in drawing order.
 
     Parameters
@@ -566,6 +566,8 @@ def plot_run(out_dir: Union[str, Path], progress: Union[None, bool, Callable[[st
         each file name before that figure is drawn.
     dest : path-like, optional
         Where to write the PNGs (default: ``out_dir``; a run stages them first).
+    label : str
+        Shown in the progress bar after "figures" (a formation's chaser name).
     """
     import matplotlib              # matplotlib (heavy) is loaded when figures are drawn only
     matplotlib.use("Agg")
@@ -573,7 +575,7 @@ def plot_run(out_dir: Union[str, Path], progress: Union[None, bool, Callable[[st
 
     run = RunData.read(out_dir)
     todo = [(fname, draw) for fname, applies, draw in FIGURES if applies(run)]
-    before, after, close = _figure_progress(progress, len(todo))
+    before, after, close = _figure_progress(progress, len(todo), label)
     paths = []
     try:
         for fname, draw in todo:

@@ -286,3 +286,32 @@ def test_a_mistyped_option_names_the_subcommands_help(argv, prog):
     assert res.stderr.strip().splitlines() == [
         f"{prog}: error: unrecognized arguments: {' '.join(argv[2:] if prog != 'orbatt' else argv)} "
         f"(see {prog} --help)"]
+
+
+def test_a_formation_run_says_where_each_chasers_files_are(capsys):
+    """The formation's folder holds its manifest and figures; results.csv and events.csv are
+    in the chasers' folders, and the line says so (issue 23 point 5)."""
+    from master.cli import _print_run
+    out = Path("/tmp/out/f")
+    summary = {"simulated_time_s": 10.0, "firings": 2, "delta_v_m_s": 0.1,
+               "chasers": {n: {"final_slot_error_m": 1.0, "converged_below_m": 10.0, "convergence_orbit": None,
+                               "firings": 1, "delta_v_m_s": 0.05} for n in ("aft1", "fwd1")}}
+    _print_run(out, {"chasers": ["aft1", "fwd1"], "figures": ["x.png"], "summary": summary,
+                     "wall_time_s": 1.0, "algorithm": "fixed-step"})
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first == ("results in /tmp/out/f/: the formation's manifest.json and figures; each chaser's "
+                     "results.csv, events.csv, manifest.json and figures in /tmp/out/f/<chaser>/ (aft1, fwd1)")
+    _print_run(out, {"summary": summary, "wall_time_s": 1.0, "algorithm": "paper"})
+    assert capsys.readouterr().out.splitlines()[0] == "results in /tmp/out/f/ (results.csv, events.csv, manifest.json)"
+
+
+def test_the_figure_bar_names_whose_figures_it_draws(tmp_path, capsys):
+    """Each chaser's figure bar carries the chaser's name (four bars of "figures 10/10" told
+    nothing apart, issue 23 point 5)."""
+    from master.engine.run import run_scenario
+    from master.output.plots import plot_run
+    run_scenario(ROOT / "scenarios" / "paper_attitude_only.toml", tmp_path / "r", overrides=["run.duration_s=20"],
+                 progress=False, plot=False)
+    capsys.readouterr()
+    plot_run(tmp_path / "r", progress=True, dest=tmp_path, label="aft2")
+    assert "figures aft2" in capsys.readouterr().err
