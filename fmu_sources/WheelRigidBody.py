@@ -23,11 +23,7 @@ class WheelRigidBody(PortSlave):
         h_a0 = self.h_a
         self.sigma, self.h_b, self.h_a = attitude.integrate(
             self.body, self.sigma, self.h_b, self.h_a, g_a, g_e, h, self.max_substep, self.speed_max)
-        if self.speed_max > 0.0 and h > 0.0:
-            a, b = self.h_a, h_a0
-            self.applied = ((a[0] - b[0]) / h, (a[1] - b[1]) / h, (a[2] - b[2]) / h)
-        else:
-            self.applied = g_a
+        self.applied = attitude.applied_wheel_torque(h_a0, self.h_a, g_a, h, self.speed_max)
         self._publish()
 
     def _publish(self):

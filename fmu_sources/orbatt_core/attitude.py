@@ -286,6 +286,17 @@ def limit_wheel_torque(body: WheelBody, h_b: VecLike, h_a: VecLike, g_a: VecLike
     return (out[0], out[1], out[2])
 
 
+def applied_wheel_torque(h_a_before: VecLike, h_a_after: VecLike, g_a: VecLike, h: float,
+                         speed_max: float) -> Vec3:
+    """[N·m] the motor torque the wheels took over a step of h [s]: the commanded ``g_a`` with no
+    limit (``speed_max`` 0) or no step, else Δh_a / h, the torque left after
+    :func:`limit_wheel_torque` cut it (h_a [N·m·s] at the step's start and end)."""
+    if speed_max > 0.0 and h > 0.0:
+        a, b = h_a_after, h_a_before
+        return ((a[0] - b[0]) / h, (a[1] - b[1]) / h, (a[2] - b[2]) / h)
+    return (g_a[0], g_a[1], g_a[2])
+
+
 def integrate(body: WheelBody, sigma: VecLike, h_b: VecLike, h_a: VecLike, g_a: VecLike, g_e: VecLike,
               dt: float, max_substep: float, wheel_speed_max: float = 0.0) -> tuple[Vec3, Vec3, Vec3]:
     """Advance the state by dt [s] in equal RK4 substeps no longer than max_substep [s].

@@ -196,11 +196,7 @@ class WheelRigidBodyCore:
         self.sigma, self.h_b, self.h_a = att_core.integrate(self.body, self.sigma, self.h_b, self.h_a, wheel_torque,
                                                             self.ext_torque, h, self.max_substep, self.speed_max)
         self.omega = att_core.body_rate(self.body, self.h_b, self.h_a)
-        if self.speed_max > 0.0 and h > 0.0:        # as the slave computes it: Δh_a / h
-            a, b = self.h_a, h_a0
-            self.applied = ((a[0] - b[0]) / h, (a[1] - b[1]) / h, (a[2] - b[2]) / h)
-        else:
-            self.applied = (wheel_torque[0], wheel_torque[1], wheel_torque[2])
+        self.applied = att_core.applied_wheel_torque(h_a0, self.h_a, wheel_torque, h, self.speed_max)
 
     def wheel_speeds(self) -> Vec3:
         """[rad/s] the wheel speeds relative to the body (the slave's ``wheel_speed`` output)."""
