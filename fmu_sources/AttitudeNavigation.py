@@ -4,17 +4,28 @@ Its clock and evaluation are those of the OrbitNavigation slave (FEEDTHROUGH: th
 plus the errors held at the slave's time).
 """
 from orbatt_core.navigation import attitude_navigation
-from orbatt_fmi import ClockedSlave
+from orbatt_fmi import Clock, ClockedSlave
+
+
+class AttitudeNavigationKernel(Clock):
+    """The time and the error model (the slave's :attr:`~orbatt_fmi.PortSlave.KERNEL`)."""
+    __slots__ = ("logic",)
+
+    def outputs(self, x):
+        """(σ̂, ω̂) from x = (σ, ω): the errors held at the time ``t``, drawn once per update."""
+        s, w = self.logic.estimate(self.t, x[:3], x[3:])
+        return s + w
 
 
 class AttitudeNavigation(ClockedSlave):
     FEEDTHROUGH = True
+    KERNEL = AttitudeNavigationKernel
+    KERNEL_INPUTS = ("sigma", "omega")
+    KERNEL_OUTPUTS = ("sigma_est", "omega_est")
 
     def setup(self):
         self.check_parameters()
-        self.logic = attitude_navigation({p.name: x for p, x in zip(self.PORTS, self.v)})
+        self.kernel.logic = attitude_navigation({p.name: x for p, x in zip(self.PORTS, self.v)})
 
     def compute(self):
-        sigma, omega = self.vecs("sigma", "omega")
-        s, w = self.logic.estimate(self.t, sigma, omega)
-        self.put_block(("sigma_est", "omega_est"), s + w)
+        self.put_block(self.KERNEL_OUTPUTS, self.kernel.outputs(self.kernel_inputs()))

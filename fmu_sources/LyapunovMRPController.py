@@ -4,24 +4,32 @@ from orbatt_core.controller import lyapunov_control
 from orbatt_fmi import PortSlave
 
 
+class LyapunovMRPControllerKernel:
+    """What the control law needs (the slave's :attr:`~orbatt_fmi.PortSlave.KERNEL`)."""
+    __slots__ = ("body", "k1", "k2", "torque_max", "saturate", "slew_margin", "slew_factor")
+
+    def outputs(self, x):
+        """(wheel_torque, sigma_err, attitude_error, slew_time) from x = (σ, ω, h_body, σ_ref, ω_ref, ext_torque)."""
+        out = lyapunov_control(self.body, self.k1, self.k2, x[0:3], x[3:6], x[6:9], x[9:12], x[12:15], x[15:18],
+                               self.torque_max, self.saturate, self.slew_margin, self.slew_factor)
+        return (*out.wheel_torque, *out.sigma_err, float(out.attitude_error), float(out.slew_time))
+
+
 class LyapunovMRPController(PortSlave):
     FEEDTHROUGH = True
+    KERNEL = LyapunovMRPControllerKernel
+    KERNEL_INPUTS = ("sigma", "omega", "h_body", "sigma_ref", "omega_ref", "ext_torque")
+    KERNEL_OUTPUTS = ("wheel_torque", "sigma_err", "attitude_error", "slew_time")
 
     def setup(self):
         self.check_parameters()
-        ix, v = self.index, self.v
-        self.body = attitude.make_wheel_body(self.mat("inertia"), self.vec("wheel_inertia"),
-                                             self.mat("wheel_axis"), need_axis_inverse=True)
-        self.k1, self.k2 = v[ix["k1"]], v[ix["k2"]]
-        self.torque_max = v[ix["torque_max"]]
-        self.saturate = bool(v[ix["saturate"]])
-        self.slew_margin, self.slew_factor = v[ix["slew_margin"]], v[ix["slew_margin_factor"]]
+        ix, v, k = self.index, self.v, self.kernel
+        k.body = attitude.make_wheel_body(self.mat("inertia"), self.vec("wheel_inertia"),
+                                          self.mat("wheel_axis"), need_axis_inverse=True)
+        k.k1, k.k2 = v[ix["k1"]], v[ix["k2"]]
+        k.torque_max = v[ix["torque_max"]]
+        k.saturate = bool(v[ix["saturate"]])
+        k.slew_margin, k.slew_factor = v[ix["slew_margin"]], v[ix["slew_margin_factor"]]
 
     def compute(self):
-        sigma, omega, h_body, sigma_ref, omega_ref, ext_torque = self.vecs(
-            "sigma", "omega", "h_body", "sigma_ref", "omega_ref", "ext_torque")
-        out = lyapunov_control(self.body, self.k1, self.k2, sigma, omega, h_body, sigma_ref, omega_ref,
-                               ext_torque, self.torque_max, self.saturate,
-                               self.slew_margin, self.slew_factor)
-        self.put_block(("wheel_torque", "sigma_err", "attitude_error", "slew_time"),
-                       (*out.wheel_torque, *out.sigma_err, float(out.attitude_error), float(out.slew_time)))
+        self.put_block(self.KERNEL_OUTPUTS, self.kernel.outputs(self.kernel_inputs()))

@@ -4,33 +4,48 @@ from orbatt_core.mrp import to_short
 from orbatt_fmi import PortSlave
 
 
-class WheelRigidBody(PortSlave):
-    LAZY_OUTPUTS = ("wheel_speed", "h_inertial", "wheel_torque_applied")
+class WheelBodyKernel:
+    """The state of `WheelRigidBody` and its step (the slave's :attr:`~orbatt_fmi.PortSlave.KERNEL`)."""
+    __slots__ = ("body", "max_substep", "speed_max", "sigma", "h_b", "h_a", "omega", "applied")
 
-    def setup(self):
-        self.check_parameters()
-        self.body = attitude.make_wheel_body(self.mat("inertia"), self.vec("wheel_inertia"),
-                                             self.mat("wheel_axis"))
-        self.max_substep = self.v[self.index["max_substep"]]
-        self.speed_max = self.v[self.index["wheel_speed_max"]]
-        self.applied = (0.0, 0.0, 0.0)
-        self.sigma = to_short(self.vec("sigma0"))
-        self.h_b, self.h_a = attitude.initial_momenta(self.body, self.vec("omega0"), self.vec("wheel_speed0"))
-        self._publish()
-
-    def advance(self, t, h):
-        g_a, g_e = self.vecs("wheel_torque", "ext_torque")
+    def step(self, t, h, x):
+        """Advance by h [s] with the motor torques g_a = x[0:3] and the external torque g_e = x[3:6]
+        [N·m] held; (σ, ω, h_B, h_a) at t + h."""
+        g_a, g_e = x[:3], x[3:]
         h_a0 = self.h_a
         self.sigma, self.h_b, self.h_a = attitude.integrate(
             self.body, self.sigma, self.h_b, self.h_a, g_a, g_e, h, self.max_substep, self.speed_max)
         self.applied = attitude.applied_wheel_torque(h_a0, self.h_a, g_a, h, self.speed_max)
-        self._publish()
+        return self.state()
 
-    def _publish(self):
+    def state(self):
+        """(σ, ω, h_B, h_a) as one tuple, ω [rad/s] from the momenta."""
         self.omega = attitude.body_rate(self.body, self.h_b, self.h_a)
-        self.put_block(("sigma", "omega", "h_body", "h_wheel"), (*self.sigma, *self.omega, *self.h_b, *self.h_a))
+        return (*self.sigma, *self.omega, *self.h_b, *self.h_a)
+
+
+class WheelRigidBody(PortSlave):
+    LAZY_OUTPUTS = ("wheel_speed", "h_inertial", "wheel_torque_applied")
+    KERNEL = WheelBodyKernel
+    KERNEL_INPUTS = ("wheel_torque", "ext_torque")
+    KERNEL_OUTPUTS = ("sigma", "omega", "h_body", "h_wheel")
+
+    def setup(self):
+        self.check_parameters()
+        k = self.kernel
+        k.body = attitude.make_wheel_body(self.mat("inertia"), self.vec("wheel_inertia"), self.mat("wheel_axis"))
+        k.max_substep = self.v[self.index["max_substep"]]
+        k.speed_max = self.v[self.index["wheel_speed_max"]]
+        k.applied = (0.0, 0.0, 0.0)
+        k.sigma = to_short(self.vec("sigma0"))
+        k.h_b, k.h_a = attitude.initial_momenta(k.body, self.vec("omega0"), self.vec("wheel_speed0"))
+        self.put_block(self.KERNEL_OUTPUTS, k.state())
+
+    def advance(self, t, h):
+        self.put_block(self.KERNEL_OUTPUTS, self.kernel.step(t, h, self.kernel_inputs()))
 
     def compute_lazy(self):
-        self.put("wheel_speed", attitude.wheel_speeds(self.body, self.h_a, self.omega))
-        self.put("h_inertial", attitude.inertial_momentum(self.sigma, self.h_b))
-        self.put("wheel_torque_applied", self.applied)
+        k = self.kernel
+        self.put("wheel_speed", attitude.wheel_speeds(k.body, k.h_a, k.omega))
+        self.put("h_inertial", attitude.inertial_momentum(k.sigma, k.h_b))
+        self.put("wheel_torque_applied", k.applied)

@@ -100,6 +100,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <limits.h>
+#include <math.h>
 #include <pthread.h>
 #include <spawn.h>
 #include <stdarg.h>
@@ -172,10 +173,12 @@ typedef int PyGILState_STATE;           /* an enum in Python.h: int-sized */
     X(PyObject *, PyObject_CallMethod, (PyObject *, const char *, const char *, ...)) \
     X(PyObject *, PyObject_CallFunctionObjArgs, (PyObject *, ...)) \
     X(PyObject *, PyObject_GetAttr, (PyObject *, PyObject *)) \
+    X(PyObject *, PyObject_GetAttrString, (PyObject *, const char *)) \
     X(int, PyObject_SetAttr, (PyObject *, PyObject *, PyObject *)) \
     X(PyObject *, PyObject_Str, (PyObject *)) \
     X(int, PyObject_IsTrue, (PyObject *)) \
     X(void, Py_DecRef, (PyObject *)) \
+    X(void, Py_IncRef, (PyObject *)) \
     X(void, PyErr_Clear, (void)) \
     X(PyObject *, PyErr_Occurred, (void)) \
     X(void, PyErr_Fetch, (PyObject **, PyObject **, PyObject **)) \
@@ -184,6 +187,8 @@ typedef int PyGILState_STATE;           /* an enum in Python.h: int-sized */
     X(const char *, PyUnicode_AsUTF8AndSize, (PyObject *, Py_ssize_t *)) \
     X(PyObject *, PyTuple_New, (Py_ssize_t)) \
     X(int, PyTuple_SetItem, (PyObject *, Py_ssize_t, PyObject *)) \
+    X(PyObject *, PyTuple_GetItem, (PyObject *, Py_ssize_t)) \
+    X(Py_ssize_t, PyTuple_Size, (PyObject *)) \
     X(PyObject *, PyList_New, (Py_ssize_t)) \
     X(Py_ssize_t, PyList_Size, (PyObject *)) \
     X(PyObject *, PyList_GetItem, (PyObject *, Py_ssize_t)) \
@@ -201,6 +206,7 @@ static struct {
     PY_API(PY_DECLARE)
     PyObject *none;                      /* Py_None (the data symbol _Py_NoneStruct) */
     PyObject *true_;                     /* Py_True (the data symbol _Py_TrueStruct) */
+    PyObject *false_;                    /* Py_False (the data symbol _Py_FalseStruct) */
     void (*set_home)(const wchar_t *);   /* Py_SetPythonHome: 3.10 to 3.15, NULL after */
 } py;
 static int have_fast_api;                /* every function of PY_API resolved */
@@ -223,6 +229,9 @@ static const char *resolve_python_api(void *scope)
     py.true_ = dlsym(scope, "_Py_TrueStruct");
     if (!py.true_ && !missing)
         missing = "_Py_TrueStruct";
+    py.false_ = dlsym(scope, "_Py_FalseStruct");
+    if (!py.false_ && !missing)
+        missing = "_Py_FalseStruct";
     *(void **)&py.set_home = dlsym(scope, "Py_SetPythonHome");
     have_fast_api = missing == NULL;
     return missing;
@@ -809,6 +818,7 @@ FMI2_Export const char *fmi2GetVersion(void)
  */
 #define KEYS 16                         /* value-reference tuples cached per instance */
 #define KEY_VRS 32                      /* longest vr list the fast path takes */
+#define KERNEL_VRS 64                   /* most inputs or outputs of a kernel the fast path takes */
 
 typedef struct {
     fmi2Component inner;                /* pythonfmu's component */
@@ -819,7 +829,16 @@ typedef struct {
     PyObject *m_get, *m_set, *m_step;   /* the slave's bound methods (looked up once, not per call) */
     PyObject *m_direct;                 /* the slave's _direct (asked once per tuple of vrs) */
     PyObject *values;                   /* the slave's list `v` of variable values (direct path) */
-    int direct_step;                    /* the slave's _direct_step(): fmi2DoStep served here */
+    int direct_step;                    /* the slave's _direct_step(): fmi2DoStep served here (2: and
+                                         * the time of its kernel, `clock`, set to t + h) */
+    PyObject *clock, *s_t;              /* a ClockedSlave's kernel, and "t" */
+    /* the slave's kernel (its _kernel(), asked once per object): 0 none; 1 its step_kernel serves
+     * fmi2DoStep; 2 its output_kernel computes outputs read after new inputs */
+    int kernel_kind;
+    PyObject *kernel, *m_kernel_error, *m_kernel_rejected, *m_kernel_store;
+    PyObject *s_ready;
+    Py_ssize_t k_nin, k_nout, k_nall;
+    Py_ssize_t k_in[KERNEL_VRS], k_out[KERNEL_VRS], k_all[KERNEL_VRS];
     /* direct (the slave's _direct): -1 not asked yet, 0 call get_real / set_real; 1 or 2: write
      * `values` here, and read them here while the slave's _dirty (1) or _in_init (2) is false */
     struct { size_t n; fmi2ValueReference vr[KEY_VRS]; PyObject *key; int direct; } keys[KEYS];
@@ -854,9 +873,64 @@ static void drop_slave(orbatt_component *oc)
     Py_CLEAR(oc->m_step);
     Py_CLEAR(oc->m_direct);
     Py_CLEAR(oc->values);
+    Py_CLEAR(oc->clock);
+    Py_CLEAR(oc->kernel);
+    Py_CLEAR(oc->m_kernel_error);
+    Py_CLEAR(oc->m_kernel_rejected);
+    Py_CLEAR(oc->m_kernel_store);
     oc->direct_step = 0;
+    oc->kernel_kind = 0;
     for (int k = 0; k < oc->nkeys; k++)
         oc->keys[k].direct = -1;        /* asked again of the next slave object */
+}
+
+/* Read a tuple of ints (value references within the slave's `n` values) into out[]; its length,
+ * or -1 when it is not such a tuple (or longer than KERNEL_VRS). */
+static Py_ssize_t read_refs(PyObject *refs, Py_ssize_t n, Py_ssize_t out[])
+{
+    Py_ssize_t len = refs ? py.PyTuple_Size(refs) : -1;
+    if (len < 0 || len > KERNEL_VRS)
+        return -1;
+    for (Py_ssize_t i = 0; i < len; i++) {
+        long r = py.PyLong_AsLong(py.PyTuple_GetItem(refs, i));
+        if (r < 0 || r >= n)
+            return -1;
+        out[i] = (Py_ssize_t)r;
+    }
+    return len;
+}
+
+/* The slave's kernel, from its _kernel(): (kind, kernel, input refs, output refs, all output refs).
+ * Anything unexpected: no kernel (every call as before). Under the GIL, with `values` set. */
+static void claim_kernel(orbatt_component *oc)
+{
+    PyObject *spec = py.PyObject_CallMethod(oc->slave, "_kernel", NULL);
+    Py_ssize_t n = py.PyList_Size(oc->values);
+    if (spec && spec != py.none && py.PyTuple_Size(spec) == 5 && n >= 0) {
+        long kind = py.PyLong_AsLong(py.PyTuple_GetItem(spec, 0));
+        PyObject *kernel = py.PyTuple_GetItem(spec, 1);
+        oc->k_nin = read_refs(py.PyTuple_GetItem(spec, 2), n, oc->k_in);
+        oc->k_nout = read_refs(py.PyTuple_GetItem(spec, 3), n, oc->k_out);
+        oc->k_nall = read_refs(py.PyTuple_GetItem(spec, 4), n, oc->k_all);
+        PyObject *m_error = py.PyObject_GetAttrString(oc->slave, "_kernel_error");
+        PyObject *m_rejected = py.PyObject_GetAttrString(oc->slave, "_kernel_rejected");
+        PyObject *m_store = py.PyObject_GetAttrString(oc->slave, "_kernel_store");
+        if ((kind == 1 || kind == 2) && kernel && oc->k_nin >= 0 && oc->k_nout > 0 && oc->k_nall >= 0
+            && m_error && m_rejected && m_store && !py.PyErr_Occurred()) {
+            py.Py_IncRef(kernel);
+            oc->kernel = kernel;
+            oc->m_kernel_error = m_error;
+            oc->m_kernel_rejected = m_rejected;
+            oc->m_kernel_store = m_store;
+            oc->kernel_kind = (int)kind;
+        } else {
+            Py_XDECREF(m_error);
+            Py_XDECREF(m_rejected);
+            Py_XDECREF(m_store);
+        }
+    }
+    Py_XDECREF(spec);
+    py.PyErr_Clear();
 }
 
 static void claim_slave(orbatt_component *oc)
@@ -900,8 +974,17 @@ static void claim_slave(orbatt_component *oc)
         oc->values = values;
         oc->m_direct = m_direct;
         PyObject *res = py.PyObject_CallMethod(slave, "_direct_step", NULL);
-        oc->direct_step = res ? py.PyObject_IsTrue(res) == 1 : 0;
+        long mode = res ? py.PyLong_AsLong(res) : 0;
         Py_XDECREF(res);
+        py.PyErr_Clear();
+        oc->direct_step = mode == 1 || mode == 2 ? (int)mode : 0;
+        if (oc->direct_step == 2) {     /* the clock: the slave's kernel, whose `t` is set here */
+            oc->clock = py.PyObject_GetAttrString(slave, "kernel");
+            if (!oc->clock)
+                oc->direct_step = 0;
+        }
+        py.PyErr_Clear();
+        claim_kernel(oc);
     } else {
         Py_XDECREF(values);
         Py_XDECREF(m_direct);
@@ -924,8 +1007,10 @@ static void fast_setup(orbatt_component *oc, fmi2String name, const fmi2Callback
     oc->s_in_init = py.PyUnicode_InternFromString("_in_init");
     oc->s_init_failed = py.PyUnicode_InternFromString("_init_failed");
     oc->s_lazy_stale = py.PyUnicode_InternFromString("_lazy_stale");
-    if (oc->s_get && oc->s_set && oc->s_step && oc->s_dirty && oc->s_failed && oc->s_direct
-        && oc->s_values && oc->s_in_init && oc->s_init_failed && oc->s_lazy_stale && oc->name)
+    oc->s_ready = py.PyUnicode_InternFromString("_ready");
+    oc->s_t = py.PyUnicode_InternFromString("t");
+    if (oc->s_t && oc->s_get && oc->s_set && oc->s_step && oc->s_dirty && oc->s_failed && oc->s_direct
+        && oc->s_values && oc->s_in_init && oc->s_init_failed && oc->s_lazy_stale && oc->s_ready && oc->name)
         claim_slave(oc);
     py.PyErr_Clear();
     py.PyGILState_Release(g);
@@ -946,6 +1031,8 @@ static void fast_release(orbatt_component *oc)
         Py_XDECREF(oc->s_in_init);
         Py_XDECREF(oc->s_init_failed);
         Py_XDECREF(oc->s_lazy_stale);
+        Py_XDECREF(oc->s_ready);
+        Py_XDECREF(oc->s_t);
         for (int k = 0; k < oc->nkeys; k++)
             Py_XDECREF(oc->keys[k].key);
         py.PyGILState_Release(g);
@@ -1051,6 +1138,138 @@ static void drain_log(orbatt_component *oc)
     p_fmi2GetInteger(oc->inner, NULL, 0, NULL);
 }
 
+/*
+ * The kernel (a PortSlave's _kernel): the model's step or output function called from here with
+ * its inputs as one tuple of the slave's own value objects, its result stored into `values` as
+ * the slave's put_block would, and every output checked as its _check_outputs does.
+ */
+/* A new tuple of the kernel's inputs: the objects of `values` at k_in (NULL on error). */
+static PyObject *kernel_inputs(orbatt_component *oc)
+{
+    PyObject *x = py.PyTuple_New(oc->k_nin);
+    for (Py_ssize_t i = 0; x && i < oc->k_nin; i++) {
+        PyObject *item = py.PyList_GetItem(oc->values, oc->k_in[i]);
+        if (!item) {
+            Py_CLEAR(x);
+            break;
+        }
+        py.Py_IncRef(item);
+        py.PyTuple_SetItem(x, i, item);     /* steals the reference */
+    }
+    return x;
+}
+
+/* 1 when every value of `values` at refs[0..n-1] is a finite number, 0 when one is not, -1 with a
+ * Python error when one is no number. */
+static int all_finite(orbatt_component *oc, const Py_ssize_t refs[], Py_ssize_t n)
+{
+    int finite = 1;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double d = py.PyFloat_AsDouble(py.PyList_GetItem(oc->values, refs[i]));
+        if (d == -1.0 && py.PyErr_Occurred())
+            return -1;
+        if (!isfinite(d))
+            finite = 0;
+    }
+    return finite;
+}
+
+/* A status from a call of the slave's _kernel_error/_kernel_rejected (a new reference or NULL):
+ * True fmi2OK, False fmi2Discard (do_step's False), an exception logged as an error. */
+static fmi2Status kernel_verdict(orbatt_component *oc, PyObject *res)
+{
+    if (!res)
+        return fast_error(oc, "fmi2DoStep");
+    int ok = py.PyObject_IsTrue(res);
+    Py_DECREF(res);
+    if (ok < 0)
+        return fast_error(oc, "fmi2DoStep");
+    return ok ? fmi2OK : fmi2Discard;
+}
+
+/* fmi2DoStep by the step kernel (kind 1), no error pending: what the slave's do_step does. */
+static fmi2Status kernel_step(orbatt_component *oc, fmi2Real t, fmi2Real h)
+{
+    PyObject *x = kernel_inputs(oc);
+    PyObject *pt = py.PyFloat_FromDouble(t), *ph = py.PyFloat_FromDouble(h);
+    PyObject *res = x && pt && ph ? py.PyObject_CallFunctionObjArgs(oc->kernel, pt, ph, x, NULL) : NULL;
+    Py_XDECREF(x);
+    Py_XDECREF(pt);
+    Py_XDECREF(ph);
+    if (!res) {                         /* the kernel raised: do_step's except clause */
+        PyObject *type, *value, *tb;
+        py.PyErr_Fetch(&type, &value, &tb);
+        py.PyErr_NormalizeException(&type, &value, &tb);
+        PyObject *verdict = value ? py.PyObject_CallFunctionObjArgs(oc->m_kernel_error, value, NULL) : NULL;
+        Py_XDECREF(type);
+        Py_XDECREF(value);
+        Py_XDECREF(tb);
+        return kernel_verdict(oc, verdict);
+    }
+    if (py.PyTuple_Size(res) == oc->k_nout) {
+        for (Py_ssize_t i = 0; i < oc->k_nout; i++) {
+            PyObject *item = py.PyTuple_GetItem(res, i);
+            py.Py_IncRef(item);
+            py.PyList_SetItem(oc->values, oc->k_out[i], item);      /* steals the reference */
+        }
+    } else {                            /* not a tuple of one value per output: put_block decides */
+        py.PyErr_Clear();
+        PyObject *stored = py.PyObject_CallFunctionObjArgs(oc->m_kernel_store, res, NULL);
+        if (!stored) {
+            Py_DECREF(res);
+            PyObject *type, *value, *tb;
+            py.PyErr_Fetch(&type, &value, &tb);
+            py.PyErr_NormalizeException(&type, &value, &tb);
+            PyObject *verdict = value ? py.PyObject_CallFunctionObjArgs(oc->m_kernel_error, value, NULL) : NULL;
+            Py_XDECREF(type);
+            Py_XDECREF(value);
+            Py_XDECREF(tb);
+            return kernel_verdict(oc, verdict);
+        }
+        Py_DECREF(stored);
+    }
+    Py_DECREF(res);
+    if (py.PyObject_SetAttr(oc->slave, oc->s_lazy_stale, py.true_) < 0)
+        return fast_error(oc, "fmi2DoStep");
+    int finite = all_finite(oc, oc->k_all, oc->k_nall);
+    if (finite == 1)
+        return fmi2OK;
+    py.PyErr_Clear();                   /* not finite (or no number): _check_outputs reports it */
+    return kernel_verdict(oc, py.PyObject_CallFunctionObjArgs(oc->m_kernel_rejected, NULL));
+}
+
+/* Outputs by the output kernel (kind 2) after new inputs: 1 computed, stored and _dirty cleared
+ * (what _refresh does when all are finite); 0 not (nothing changed: get_real decides). */
+static int kernel_outputs(orbatt_component *oc)
+{
+    PyObject *ready = py.PyObject_GetAttr(oc->slave, oc->s_ready);
+    PyObject *in_init = ready ? py.PyObject_GetAttr(oc->slave, oc->s_in_init) : NULL;
+    int go = ready && in_init && py.PyObject_IsTrue(ready) == 1 && py.PyObject_IsTrue(in_init) == 0;
+    Py_XDECREF(ready);
+    Py_XDECREF(in_init);
+    PyObject *x = go ? kernel_inputs(oc) : NULL;
+    PyObject *res = x ? py.PyObject_CallFunctionObjArgs(oc->kernel, x, NULL) : NULL;
+    Py_XDECREF(x);
+    int done = 0;
+    if (res && py.PyTuple_Size(res) == oc->k_nout) {
+        done = 1;
+        for (Py_ssize_t i = 0; i < oc->k_nout && done; i++) {
+            double d = py.PyFloat_AsDouble(py.PyTuple_GetItem(res, i));
+            done = isfinite(d) && !py.PyErr_Occurred();
+        }
+        for (Py_ssize_t i = 0; i < oc->k_nout && done; i++) {
+            PyObject *item = py.PyTuple_GetItem(res, i);
+            py.Py_IncRef(item);
+            py.PyList_SetItem(oc->values, oc->k_out[i], item);      /* steals the reference */
+        }
+        if (done && py.PyObject_SetAttr(oc->slave, oc->s_dirty, py.false_) < 0)
+            done = 0;                   /* cannot be: then get_real computes them again */
+    }
+    Py_XDECREF(res);
+    py.PyErr_Clear();
+    return done;
+}
+
 static fmi2Status fast_get_real(orbatt_component *oc, const fmi2ValueReference vr[], size_t n,
                                 fmi2Real v[])
 {
@@ -1063,6 +1282,8 @@ static fmi2Status fast_get_real(orbatt_component *oc, const fmi2ValueReference v
         PyObject *dirty = py.PyObject_GetAttr(oc->slave, direct == 1 ? oc->s_dirty : oc->s_in_init);
         int is_dirty = dirty ? py.PyObject_IsTrue(dirty) : -1;
         Py_XDECREF(dirty);
+        if (is_dirty == 1 && direct == 1 && oc->kernel_kind == 2 && kernel_outputs(oc))
+            is_dirty = 0;               /* computed here: read as below */
         if (is_dirty == 0) {
             for (size_t i = 0; i < n; i++)
                 v[i] = py.PyFloat_AsDouble(py.PyList_GetItem(oc->values, (Py_ssize_t)vr[i]));
@@ -1139,6 +1360,27 @@ static fmi2Status fast_do_step(orbatt_component *oc, fmi2Real t, fmi2Real h)
 {
     fmi2Status st;
     PyGILState_STATE g = py.PyGILState_Ensure();
+    if (oc->kernel_kind == 1) {
+        /* what do_step does for a stateful slave with a step kernel */
+        PyObject *f1 = py.PyObject_GetAttr(oc->slave, oc->s_init_failed);
+        PyObject *f2 = f1 ? py.PyObject_GetAttr(oc->slave, oc->s_failed) : NULL;
+        int pending = f1 && f2 ? (py.PyObject_IsTrue(f1) || py.PyObject_IsTrue(f2)) : 1;
+        Py_XDECREF(f1);
+        Py_XDECREF(f2);
+        if (!pending && !py.PyErr_Occurred()) {
+            st = kernel_step(oc, t, h);
+            if (st != fmi2Error) {      /* as below: an exception logged leaves it */
+                oc->last_ok = st == fmi2OK ? t + h : t;
+                oc->have_last_ok = 1;
+            }
+            int logged = log_pending(oc);
+            py.PyGILState_Release(g);
+            if (logged)
+                drain_log(oc);
+            return st;
+        }
+        py.PyErr_Clear();               /* an error to report: do_step logs it */
+    }
     if (oc->direct_step) {
         /* what do_step does for a stateless slave when no error is pending */
         PyObject *f1 = py.PyObject_GetAttr(oc->slave, oc->s_init_failed);
@@ -1148,7 +1390,10 @@ static fmi2Status fast_do_step(orbatt_component *oc, fmi2Real t, fmi2Real h)
         Py_XDECREF(f2);
         if (!pending && !py.PyErr_Occurred()) {
             st = fmi2OK;
-            if (py.PyObject_SetAttr(oc->slave, oc->s_lazy_stale, py.true_) < 0
+            PyObject *t1 = oc->direct_step == 2 ? py.PyFloat_FromDouble(t + h) : NULL;
+            int clock_set = oc->direct_step != 2 || (t1 && py.PyObject_SetAttr(oc->clock, oc->s_t, t1) == 0);
+            Py_XDECREF(t1);
+            if (!clock_set || py.PyObject_SetAttr(oc->slave, oc->s_lazy_stale, py.true_) < 0
                 || py.PyObject_SetAttr(oc->slave, oc->s_dirty, py.true_) < 0)
                 st = fast_error(oc, "fmi2DoStep");
             else {

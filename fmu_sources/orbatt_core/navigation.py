@@ -80,6 +80,44 @@ def update_index(t: float, period: float) -> int:
     return math.floor(t / period + UPDATE_SLACK)
 
 
+_TWOPI = 2.0 * math.pi
+
+
+def _pairs(rng: random.Random, n: int) -> list[float]:
+    """random.gauss's Box–Muller pairs written out (see :func:`gauss_pairs`)."""
+    u, out = rng.random, []
+    append = out.append
+    for _ in range(n):
+        x2pi = u() * _TWOPI
+        g2rad = math.sqrt(-2.0 * math.log(1.0 - u()))
+        append(0.0 + math.cos(x2pi) * g2rad * 1.0)
+        append(0.0 + math.sin(x2pi) * g2rad * 1.0)
+    return out
+
+
+def _pairs_match_random() -> bool:
+    """True when :func:`_pairs` draws what this Python's random.gauss draws (checked once, on import)."""
+    a, b = random.Random(20261223), random.Random(20261223)
+    return _pairs(a, 4) == [b.gauss(0.0, 1.0) for _ in range(8)] and a.getstate() == b.getstate()
+
+
+_PAIRS_MATCH = _pairs_match_random()
+
+
+def gauss_pairs(rng: random.Random, n: int) -> list[float]:
+    """2n standard normal draws: the values of 2n calls of ``rng.gauss(0.0, 1.0)``, leaving ``rng``
+    in the same state.
+
+    random.gauss draws its normals in Box–Muller pairs (the second kept for the next call);
+    written out here, because a call of it costs more than the draw (the navigation errors draw
+    millions). Where this Python's random.gauss differs from the pairs written out (checked on
+    import), or a pair was left half used, the draws are its calls.
+    """
+    if not _PAIRS_MATCH or getattr(rng, "gauss_next", None) is not None:
+        return [rng.gauss(0.0, 1.0) for _ in range(2 * n)]
+    return _pairs(rng, n)
+
+
 class ErrorSequence:
     """The errors of several channels at the update times k·T, from one seed.
 
@@ -107,16 +145,18 @@ class ErrorSequence:
         self._e: tuple[Vec3, ...] = tuple(c.bias for c in self.channels)
 
     def _update(self) -> None:
-        gauss = self._rng.gauss
         first = self.k < 0
+        z = gauss_pairs(self._rng, 3 * len(self.channels))     # (w, n) of each component in turn
         out = []
+        i = 0
         for c, phi, q, m in zip(self.channels, self._phi, self._q, self._m):
+            bias, white, markov = c.bias, c.white_sigma, c.markov_sigma
             e = []
             for j in range(3):
-                w = gauss(0.0, 1.0)
-                n = gauss(0.0, 1.0)
-                m[j] = c.markov_sigma * n if first else phi * m[j] + q * n
-                e.append(c.bias[j] + m[j] + c.white_sigma * w)
+                w, n = z[i], z[i + 1]
+                i += 2
+                m[j] = markov * n if first else phi * m[j] + q * n
+                e.append(bias[j] + m[j] + white * w)
             out.append((e[0], e[1], e[2]))
         self._e = tuple(out)
         self.k += 1

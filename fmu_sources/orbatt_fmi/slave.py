@@ -93,6 +93,20 @@ class PortSlave(Fmi2Slave):
     FEEDTHROUGH = False
     #: Names of output vectors computed by :meth:`compute_lazy` only when read.
     LAZY_OUTPUTS = ()
+    #: The model's kernel (optional): a class with ``__slots__`` whose instance, :attr:`kernel` (made
+    #: with the slave), holds what the model's step or outputs need and has ``step(t, h, x)`` (a
+    #: stateful model: advance from t to t + h [s] with the inputs ``x`` held, return the outputs at
+    #: t + h) or ``outputs(x)`` (a :attr:`FEEDTHROUGH` model: the outputs from the inputs ``x``,
+    #: changing nothing). ``x`` is the tuple of the values of :attr:`KERNEL_INPUTS` (names of vectors
+    #: of three or scalars, in order); the result a tuple of the values of :attr:`KERNEL_OUTPUTS`.
+    #: The slave's :meth:`advance` is then ``self.put_block(self.KERNEL_OUTPUTS,
+    #: self.kernel.step(t, h, self.kernel_inputs()))`` (or its :meth:`compute` the same with
+    #: ``outputs``), and the FMU's life-cycle library calls the kernel itself (:meth:`_kernel`).
+    #: Slots, because the slave's own attributes are many: read in the slave, each costs a
+    #: dictionary lookup that Python does not specialise (about 300 instructions per read).
+    KERNEL = None
+    KERNEL_INPUTS = ()
+    KERNEL_OUTPUTS = ()
 
     author = "orbatt developers"
     license = "MIT"
@@ -140,6 +154,11 @@ class PortSlave(Fmi2Slave):
         outs = sorted(self._output_vrs)
         self._outputs_of = itemgetter(*outs, *outs[:1]) if outs else (lambda v: ())
         self._output_list = tuple(outs)     # the indices of _outputs_of's values, in order
+        self._kernel_in = self._refs(self.KERNEL_INPUTS)
+        self._kernel_out = self._refs(self.KERNEL_OUTPUTS)
+        # the kernel's inputs as one tuple in one C call (as _outputs_of: never a bare value)
+        self._kernel_in_of = itemgetter(*self._kernel_in, *self._kernel_in[:1]) if self._kernel_in else None
+        self.kernel = self.KERNEL() if self.KERNEL is not None else None
         for i, p in enumerate(self.PORTS):
             kw = dict(causality=_CAUSALITY[p.causality],
                       variability=_VARIABILITY[p.effective_variability],
@@ -155,6 +174,17 @@ class PortSlave(Fmi2Slave):
         _created.slave = self
 
     # ------------------------------------------------------------ helpers
+    def _refs(self, names):
+        """The value references of ``names`` (vectors of three or scalars), in order."""
+        out = []
+        for name in names:
+            out += [self.index[name]] if name in self.index else [self.index[f"{name}[{n}]"] for n in (1, 2, 3)]
+        return tuple(out)
+
+    def kernel_inputs(self):
+        """The values of :attr:`KERNEL_INPUTS`, one tuple in their order (the kernel's ``x``)."""
+        return self._kernel_in_of(self.v)[:len(self._kernel_in)]
+
     def vec(self, name):
         """Tuple of the values of ``name[1..3]``."""
         try:
@@ -403,14 +433,67 @@ class PortSlave(Fmi2Slave):
         return 1 if self.FEEDTHROUGH else 2
 
     def _direct_step(self):
-        """True when the FMU's life-cycle library may serve fmi2DoStep itself, doing what
+        """1 when the FMU's life-cycle library may serve fmi2DoStep itself, doing what
         :meth:`do_step` does (fmu_sources/native/lifecycle.c asks once per slave object): a
         :attr:`FEEDTHROUGH` slave that overrides neither :meth:`do_step` nor :meth:`advance`
-        (a stateless model: its outputs are computed when read). It then, while neither
+        (a stateless model: its outputs are computed when read); else 0. It then, while neither
         ``_init_failed`` nor ``_failed`` is set (else it calls :meth:`do_step`), sets
-        ``_lazy_stale`` and ``_dirty`` to True."""
+        ``_lazy_stale`` and ``_dirty`` to True (and, for 2, :meth:`ClockedSlave._direct_step`,
+        the kernel's time)."""
         cls = type(self)
-        return bool(self.FEEDTHROUGH and cls.do_step is PortSlave.do_step and cls.advance is PortSlave.advance)
+        return int(bool(self.FEEDTHROUGH and cls.do_step is PortSlave.do_step and cls.advance is PortSlave.advance))
+
+    def _kernel(self):
+        """How the FMU's life-cycle library may call the model's :attr:`KERNEL` itself
+        (fmu_sources/native/lifecycle.c asks once per slave object): None, never; or
+        ``(kind, function, input_refs, output_refs, all_output_refs)``.
+
+        * kind 1, ``kernel.step`` of a stateful slave that overrides neither :meth:`do_step`
+          nor :meth:`_check_outputs`: fmi2DoStep, when no error is pending (``_init_failed``,
+          ``_failed``), calls ``step(t, h, x)`` with ``x`` the values of ``input_refs``, stores
+          the result at ``output_refs``, sets ``_lazy_stale`` and checks that every output
+          (``all_output_refs``) is finite: what :meth:`do_step` does. An exception goes to
+          :meth:`_kernel_error`, an output not finite to :meth:`_kernel_rejected`.
+        * kind 2, ``kernel.outputs`` of a :attr:`FEEDTHROUGH` slave that overrides neither
+          :meth:`get_real` nor :meth:`_refresh`, whose :attr:`KERNEL_OUTPUTS` are all its
+          outputs: fmi2GetReal of outputs after new inputs, when ``_ready`` and not
+          ``_in_init``, calls ``outputs(x)``; all finite, it stores them and sets ``_dirty`` to
+          False, what :meth:`_refresh` does; otherwise (an exception, a value not finite) it
+          calls :meth:`get_real`, which computes the same again and reports the error."""
+        cls, k = type(self), self.kernel
+        outs, ins = self._kernel_out, self._kernel_in
+        if k is None or not outs:
+            return None
+        if (self.FEEDTHROUGH and hasattr(k, "outputs") and cls.get_real is PortSlave.get_real
+                and cls._refresh is PortSlave._refresh and sorted(outs) == sorted(self._output_vrs)):
+            return (2, k.outputs, ins, outs, self._output_list)
+        if (not self.FEEDTHROUGH and hasattr(k, "step") and cls.do_step is PortSlave.do_step
+                and cls._check_outputs is PortSlave._check_outputs):
+            return (1, k.step, ins, outs, self._output_list)
+        return None
+
+    def _kernel_store(self, values):
+        """Store a step kernel's result that is not a tuple of one value per output
+        (fmu_sources/native/lifecycle.c): what :meth:`advance` does with it."""
+        self.put_block(self.KERNEL_OUTPUTS, values)
+
+    def _kernel_error(self, exc):
+        """The step kernel raised ``exc`` (fmu_sources/native/lifecycle.c): what :meth:`do_step`
+        does then (False: fmi2Discard)."""
+        if not isinstance(exc, Exception):
+            raise exc
+        self._fail(exc)
+        return False
+
+    def _kernel_rejected(self):
+        """The step kernel's outputs (stored) are not all finite (fmu_sources/native/lifecycle.c):
+        what :meth:`do_step` does then (False: fmi2Discard; True if they all are after all)."""
+        try:
+            self._check_outputs()
+        except Exception as exc:
+            self._fail(exc)
+            return False
+        return True
 
     def _run(self, vrs):
         """slice(a, b) when ``vrs`` is a, a+1, …, b−1 within the variables, else None.
@@ -442,18 +525,41 @@ class PortSlave(Fmi2Slave):
         return root
 
 
+class Clock:
+    """The time ``t`` [s] of a :class:`ClockedSlave`: its :attr:`~PortSlave.KERNEL`, or the base
+    class of its kernel (``class MyKernel(Clock): __slots__ = (...)``), so that the kernel reads it."""
+    __slots__ = ("t",)
+
+
 class ClockedSlave(PortSlave):
     """A :class:`PortSlave` that keeps its own time ``self.t`` [s]: the start time of
     fmi2SetupExperiment, then t + h after each fmi2DoStep(t, h) (ThrustGate, the navigation
-    FMUs: FEEDTHROUGH models whose outputs depend on the time they are read at)."""
+    FMUs: FEEDTHROUGH models whose outputs depend on the time they are read at). The time lives
+    in its kernel (a :class:`Clock`), ``kernel.t``."""
+    KERNEL = Clock
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.t = 0.0
+        self.kernel.t = 0.0
         self.logic = None
 
+    @property
+    def t(self):
+        """[s] the slave's time (``kernel.t``)."""
+        return self.kernel.t
+
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self.t = float(start_time)
+        self.kernel.t = float(start_time)
 
     def advance(self, t, h):
-        self.t = t + h
+        self.kernel.t = t + h
+
+    def _direct_step(self):
+        """2 when the FMU's life-cycle library may serve fmi2DoStep itself, doing what
+        :meth:`do_step` does (see :meth:`PortSlave._direct_step`) and what :meth:`advance` does:
+        ``kernel.t = t + h``; else :meth:`PortSlave._direct_step`."""
+        cls = type(self)
+        if (self.FEEDTHROUGH and cls.do_step is PortSlave.do_step and cls.advance is ClockedSlave.advance
+                and isinstance(self.kernel, Clock)):
+            return 2
+        return super()._direct_step()

@@ -1,0 +1,168 @@
+"""The kernel paths of the FMUs' life-cycle library (fmu_sources/native/lifecycle.c) on a probe FMU.
+
+A slave with a :attr:`orbatt_fmi.PortSlave.KERNEL` is stepped (a stateful model) or evaluated (a
+feedthrough model) by the library calling the kernel itself. Every way a kernel can answer must
+give what pythonfmu's path (the slave's ``do_step`` and ``get_real``) gives: the same values,
+statuses and log lines. The probe's input ``mode`` picks the answer: 0 a tuple (the normal case),
+1 a list (stored by ``put_block``), 2 an output that is not finite, 3 an exception, 4 a tuple of
+the wrong length.
+"""
+import math
+import textwrap
+
+import numpy as np
+import pytest
+
+from master.fmi.build import NATIVE_SOURCE, SOURCES, _compile_lifecycle, _ship_lifecycle, python_record, PYTHON_RECORD
+
+pytestmark = pytest.mark.fmus
+
+PROBE = textwrap.dedent('''
+    """Probe FMUs of the life-cycle library's kernel paths (tests/fmus/test_kernel_paths.py)."""
+    from orbatt_core.interfaces import Port
+    from orbatt_fmi import PortSlave
+
+    PORTS = (Port("gain", "parameter", "", "[-] gain", 2.0),
+             Port("u", "input", "", "[-] input", 0.0),
+             Port("mode", "input", "", "[-] what the kernel answers", 0.0),
+             Port("y[1]", "output", "", "[-] output 1", 0.0),
+             Port("y[2]", "output", "", "[-] output 2", 0.0),
+             Port("y[3]", "output", "", "[-] output 3", 0.0))
+
+
+    def answer(mode, y):
+        if mode == 1:
+            return list(y)
+        if mode == 2:
+            return (y[0], float("inf"), y[2])
+        if mode == 3:
+            raise ValueError("probe: deliberate failure")
+        if mode == 4:
+            return y[:2]
+        return y
+
+
+    class ProbeKernel:
+        __slots__ = ("gain", "s")
+
+        def step(self, t, h, x):
+            u, mode = x
+            self.s += self.gain * u * h
+            return answer(mode, (self.s, t + h, u))
+
+        def outputs(self, x):
+            u, mode = x
+            return answer(mode, (self.gain * u, u * u, -u))
+
+
+    class {cls}(PortSlave):
+        PORTS = PORTS
+        MODEL_DESCRIPTION = "kernel probe"
+        FEEDTHROUGH = {feedthrough}
+        KERNEL = ProbeKernel
+        KERNEL_INPUTS = ("u", "mode")
+        KERNEL_OUTPUTS = ("y",)
+
+        def setup(self):
+            self.kernel.gain = self.v[self.index["gain"]]
+            self.kernel.s = 0.0
+
+        def advance(self, t, h):
+            self.put_block(self.KERNEL_OUTPUTS, self.kernel.step(t, h, self.kernel_inputs()))
+
+        def compute(self):
+            self.put_block(self.KERNEL_OUTPUTS, self.kernel.outputs(self.kernel_inputs()))
+''')
+
+
+@pytest.fixture(scope="module")
+def probes(tmp_path_factory):
+    """{model: (model description, unzipped folder)} of the stateful and the feedthrough probe,
+    built as ``orbatt build`` builds the project's FMUs (with the life-cycle library)."""
+    import zipfile
+    from fmpy import read_model_description
+    from pythonfmu.builder import FmuBuilder
+    base = tmp_path_factory.mktemp("probes")
+    library = _compile_lifecycle(SOURCES / NATIVE_SOURCE)
+    out = {}
+    for cls, feedthrough in (("ProbeStep", False), ("ProbeOutputs", True)):
+        src = base / cls
+        src.mkdir()
+        script = src / f"{cls}.py"
+        script.write_text(PROBE.format(cls=cls, feedthrough=feedthrough))
+        fmu = FmuBuilder.build_FMU(script, dest=base, project_files=[SOURCES / "orbatt_core", SOURCES / "orbatt_fmi"])
+        _ship_lifecycle(fmu, cls, library, {PYTHON_RECORD: python_record()})
+        d = base / f"{cls}_x"
+        with zipfile.ZipFile(fmu) as z:
+            z.extractall(d)
+        out[cls] = (read_model_description(str(fmu)), d)
+    return out
+
+
+@pytest.fixture
+def load_probe(probes):
+    from fmpy_harness import LoadedFMU
+    loaded, log = [], []
+
+    def factory(model, name):
+        md, d = probes[model]
+        f = LoadedFMU(model, md, d, name, log)
+        loaded.append(f)
+        return f
+    yield factory
+    for f in reversed(loaded):
+        f.free()
+
+
+def _drive(f, model, modes):
+    """Per step: set u and mode, read y, step; the values, statuses and this instance's log lines."""
+    from fmpy.fmi1 import FMICallException
+    f.init()
+    rows, n0 = [], len(f.log)
+    for k, mode in enumerate(modes):
+        f.set(u=0.5 + k, mode=float(mode))
+        y = list(f.get("y"))
+        try:
+            f.fmu.doStep(0.5 * k, 0.5)
+            status = 0
+        except FMICallException as exc:
+            status = exc.status
+        rows.append((mode, y, status, list(f.get("y"))))
+    lines = [(s, m.replace(f.name, "X")) for name, s, _, m in f.log[n0:] if name == f.name]
+    return rows, lines
+
+
+@pytest.mark.parametrize("model", ("ProbeStep", "ProbeOutputs"))
+@pytest.mark.parametrize("mode", (1, 2, 3, 4))
+def test_every_kernel_answer_is_handled_as_pythonfmu_does(load_probe, monkeypatch, model, mode):
+    modes = [0, 0, mode, 0, 0]
+    runs = []
+    for fast in (True, False):
+        monkeypatch.setenv("ORBATT_FMU_FAST_PATH", "1" if fast else "0")
+        f = load_probe(model, f"{model}{mode}{int(fast)}")
+        monkeypatch.delenv("ORBATT_FMU_FAST_PATH")
+        runs.append(_drive(f, model, modes))
+    (fast_rows, fast_lines), (slow_rows, slow_lines) = runs
+    assert fast_rows == slow_rows and fast_lines == slow_lines, (fast_rows, slow_rows, fast_lines, slow_lines)
+    statuses = [r[2] for r in fast_rows]
+    if mode == 1:                                   # a list: stored as a tuple would be
+        assert statuses == [0] * 5
+    elif model == "ProbeStep":                      # the step discarded with one error line; the next steps go on
+        assert statuses[:2] == [0, 0] and statuses[2] == 2
+        assert any(s == 3 for s, _ in fast_lines), fast_lines
+    else:                                           # the read keeps the last outputs, the step fails
+        assert statuses == [0, 0, 2, 0, 0], statuses
+        assert any(s == 3 for s, _ in fast_lines), fast_lines
+    assert all(math.isfinite(v) or mode == 2 for r in fast_rows for v in r[3])
+
+
+def test_the_probes_take_the_kernel_path(load_probe, monkeypatch):
+    """The probes are served by their kernels (their _kernel() is not None and the library claimed them)."""
+    import gc
+    for model in ("ProbeStep", "ProbeOutputs"):
+        f = load_probe(model, f"{model}claim")
+        f.init()
+        slave = next(o for o in gc.get_objects() if type(o).__name__ == model and getattr(o, "instance_name", "") == f.name)
+        assert slave._kernel()[0] == (2 if model == "ProbeOutputs" else 1)
+        f.set(u=2.0)
+        assert np.allclose(f.get("y"), [4.0, 4.0, -2.0] if model == "ProbeOutputs" else [0.0, 0.0, 0.0])
