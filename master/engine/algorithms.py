@@ -54,6 +54,28 @@ def need(part: Optional[_T], what: str, algorithm: str) -> _T:
     return part
 
 
+
+def first_step_reaching(t0: float, h: float, n: int, k: int, threshold: float) -> int:
+    """The first step j ≥ k of a segment of n steps of h [s] from t0 whose end t0 + j·h + h
+    reaches ``threshold`` [s], the ends computed as the steps compute them; n − 1 (the last step,
+    which ends the segment) when none before it does.
+
+    The ends of the steps before the last grow with j (each a sum of growing terms, rounded), so
+    the first is found from an estimate, without computing every step's end."""
+    last = n - 1
+    if k >= last:
+        return last
+
+    def end(j: int) -> float:
+        return (t0 + j * h) + h
+
+    j = min(max(k, math.ceil((threshold - t0) / h) - 1), last - 1)
+    while j > k and end(j - 1) >= threshold:
+        j -= 1
+    while j < last and end(j) < threshold:
+        j += 1
+    return j
+
 class Outcome:
     """What an algorithm measured while running (mission figures)."""
 
@@ -114,11 +136,13 @@ class _Base:
             return
         n = max(1, math.ceil(span / h - 1e-9))
         interval = self.sc.run.record_interval_s
-        for k in range(n):
-            tk = t0 + k * h
-            hk = h if k < n - 1 else t1 - tk
-            att.step(tk, hk)
-            t_after = tk + hk
+        k = 0
+        while k < n:
+            # the steps up to the next one that ends at or after a row's time, in one call
+            j = first_step_reaching(t0, h, n, k, self._rec_k * interval - 1e-9)
+            att.steps(t0, h, k, j + 1, n, t1)
+            tk = t0 + j * h
+            t_after = tk + (h if j < n - 1 else t1 - tk)
             if t_after >= self._rec_k * interval - 1e-9:
                 while self._rec_k * interval <= t_after + 1e-9:
                     self._rec_k += 1
@@ -126,6 +150,7 @@ class _Base:
                     pe = None if self.u_dir is None else pointing_error(att.sigma, self.T, self.u_dir)
                     self.rec.row(t_after, orbits=None, attitude=att, pointing_error=pe,
                                  attitude_error=att.attitude_error())
+            k = j + 1
 
     def fire(self, accel: Vec3, duration: float, eps: Optional[float] = None) -> None:
         """Account one firing of ``duration`` [s] at ``accel`` [m/s²] with pointing error ``eps`` [rad]."""

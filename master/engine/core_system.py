@@ -420,6 +420,12 @@ class CoreAttitudeLoop:
             self.nav.t = t + h
             self._navigate()
 
+    def steps(self, t0: float, h: float, k: int, k_end: int, n: int, t1: float) -> None:
+        step = self.step
+        for j in range(k, k_end):
+            tj = t0 + j * h
+            step(tj, h if j < n - 1 else t1 - tj)
+
 
 class CoreGate:
     """The thrust gate model (implements ``Gate``)."""

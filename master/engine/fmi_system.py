@@ -145,6 +145,7 @@ class FMIAttitudeLoop:
         ex.step(controller)
         self._ex = ex.build()
         self._exchange = ex.run
+        self._run_steps = ex.run_steps
         self.exchange: str = ex.note
         self._torque, self._state = torque.buffer, state.buffer
         self._estimate = transfers[-1].buffer if transfers else None
@@ -188,6 +189,12 @@ class FMIAttitudeLoop:
 
     def step(self, t: float, h: float) -> None:
         self._exchange(t, h)
+        g = self._torque
+        self.wheel_torque = (g[0], g[1], g[2])
+        self._unpack(self._state[:])
+
+    def steps(self, t0: float, h: float, k: int, k_end: int, n: int, t1: float) -> None:
+        self._run_steps(t0, h, k, k_end, n, t1)
         g = self._torque
         self.wheel_torque = (g[0], g[1], g[2])
         self._unpack(self._state[:])

@@ -86,6 +86,10 @@ class AttitudeLoop(Protocol):
     def step(self, t: float, h: float) -> None:
         """Advance dynamics and controller from t to t + h [s]."""
 
+    def steps(self, t0: float, h: float, k: int, k_end: int, n: int, t1: float) -> None:
+        """:meth:`step` for steps k … k_end − 1 of a segment of n steps from t0 to t1 [s]: step j
+        from t0 + j·h, of h, and the last (j = n − 1) of t1 − (t0 + j·h), the times computed so."""
+
 
 @runtime_checkable
 class Gate(Protocol):

@@ -15,7 +15,7 @@ from typing import Optional, Sequence
 from ..errors import BuildError
 
 #: flags of every orbatt library: C11, optimised, warnings are errors, only marked symbols exported
-COMMON_FLAGS = ("-std=c11", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC", "-fvisibility=hidden", "-shared")
+COMMON_FLAGS = ("-std=c11", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", "-fPIC", "-fvisibility=hidden", "-shared")
 
 
 def find_compiler() -> Optional[str]:

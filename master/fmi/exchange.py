@@ -157,6 +157,7 @@ def _load(path: Path) -> Any:
 
 
 _loaded: Optional[tuple[Any, str]] = None
+_steps_fn: Any = None           # orbatt_exchange_steps, of the library of _loaded's function
 
 
 def library() -> tuple[Any, str]:
@@ -164,7 +165,7 @@ def library() -> tuple[Any, str]:
 
     Raises OrbattError when ``ORBATT_EXCHANGE=native`` and the library cannot be had.
     """
-    global _loaded
+    global _loaded, _steps_fn
     if _loaded is None:
         want = os.environ.get(ENV, "").strip().lower()
         if want not in ("", "native", "python"):
@@ -174,7 +175,8 @@ def library() -> tuple[Any, str]:
         else:
             try:
                 path = library_path()
-                fn = _load(path)["orbatt_exchange_run"]
+                lib = _load(path)
+                fn, steps = lib["orbatt_exchange_run"], lib["orbatt_exchange_steps"]
             except (BuildError, OSError, AttributeError) as exc:
                 if want == "native":
                     raise OrbattError(f"{ENV}=native: the exchange library cannot be used: {exc}") from None
@@ -183,7 +185,12 @@ def library() -> tuple[Any, str]:
                 fn.restype = ctypes.c_int
                 fn.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_double,
                                ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p]
+                steps.restype = ctypes.c_int
+                steps.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_double,
+                                  ctypes.c_int64, ctypes.c_int64, ctypes.c_int64, ctypes.c_double,
+                                  ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
                 _loaded = (fn, f"native ({path.name}, from master/fmi/native/exchange.c)")
+                _steps_fn = steps
     return _loaded
 
 
@@ -204,10 +211,17 @@ class Exchange:
         self._python: list[tuple[Callable[..., Any], bool]] = []
         self._steppers: list[FMUInstance] = []
         self.run: Callable[[float, float], None] = self._not_built
+        #: ``run_steps(t0, h, k, k_end, n, t1)``: :meth:`run` for steps k .. k_end − 1 of a segment
+        #: of n steps from t0 to t1 [s] (step j from t0 + j·h, of h; the last, j = n − 1, of
+        #: t1 − (t0 + j·h)): the algorithms' steps between two recorded rows (one C call natively)
+        self.run_steps: Callable[[float, float, int, int, int, float], None] = self._not_built_steps
         self.c_call: Optional[tuple[Any, tuple[Any, ...], tuple[Any, ...]]] = None
 
     def _not_built(self, t: float, h: float) -> None:
         raise RuntimeError("Exchange.run before Exchange.build")
+
+    def _not_built_steps(self, t0: float, h: float, k: int, k_end: int, n: int, t1: float) -> None:
+        raise RuntimeError("Exchange.run_steps before Exchange.build")
 
     def link(self, src: FMUInstance, names: Sequence[str], dst: FMUInstance, dst_names: Sequence[str]) -> Any:
         """fmi2GetReal of ``names`` of ``src`` into an array, then fmi2SetReal of its first
@@ -251,6 +265,8 @@ class Exchange:
         if self.run != self._not_built:
             raise RuntimeError("Exchange.build called twice")
         self.run = self._native_run() if self.native else self._python_run()
+        if not self.native:
+            self.run_steps = self._python_steps(self.run)
         return self
 
     # ------------------------------------------------------------ the two paths
@@ -264,6 +280,14 @@ class Exchange:
                 else:
                     fn()
         return run
+
+    @staticmethod
+    def _python_steps(run: Callable[[float, float], None]) -> Callable[[float, float, int, int, int, float], None]:
+        def run_steps(t0: float, h: float, k: int, k_end: int, n: int, t1: float) -> None:
+            for j in range(k, k_end):
+                tj = t0 + j * h
+                run(tj, h if j < n - 1 else t1 - tj)
+        return run_steps
 
     def _native_run(self) -> Callable[[float, float], None]:
         ops = (_Op * len(self._plan))()
@@ -301,6 +325,27 @@ class Exchange:
                 i = fn(ops_p, stopped(i, stop[0], stop[1], t, h), count, t, h, mon_p, stop_p)
             for fmu in steppers:
                 fmu.time = t + h
+
+        steps_fn = _steps_fn
+        at = ctypes.c_int64(0)
+        keep.append(at)
+        at_p = ctypes.addressof(at)
+
+        def run_steps(t0: float, h: float, k: int, k_end: int, n: int, t1: float, _keep: list[Any] = keep) -> None:
+            if k >= k_end:
+                return
+            i = steps_fn(ops_p, 0, count, t0, h, k, k_end, n, t1, mon_p, stop_p, at_p)
+            while i >= 0:                  # as run: raises, or resumes after the operation
+                j = at.value
+                tj = t0 + j * h
+                i = steps_fn(ops_p, stopped(i, stop[0], stop[1], tj, h if j < n - 1 else t1 - tj), count,
+                             t0, h, j, k_end, n, t1, mon_p, stop_p, at_p)
+            j = k_end - 1
+            tj = t0 + j * h
+            t_end = tj + (h if j < n - 1 else t1 - tj)
+            for fmu in steppers:
+                fmu.time = t_end
+        self.run_steps = run_steps
         return run
 
     def _stopped(self, i: int, why: int, status: int, t: float, h: float) -> int:

@@ -29,6 +29,12 @@
  * The supervisor reads the record from another process at any time (its watchdog) and
  * after this one died, so every store goes through volatile.
  *
+ * orbatt_exchange_steps runs the sequence for steps k .. k_end-1 of a segment of n steps from
+ * t0 to t1 (step k from t0 + k*h, of h, the last of t1 - (t0 + k*h)), the times computed as the
+ * master's Python computes them: the algorithms' loop of steps between two recorded rows is
+ * one call from Python (the master's own time per step, a ctypes call and its Python frames,
+ * was then as large as the six FMI calls).
+ *
  * Built on first use by master/fmi/exchange.py with the system C compiler (the compiler
  * `orbatt build` needs anyway); without one the master makes the same calls from Python.
  */
@@ -112,6 +118,30 @@ int orbatt_exchange_run(const orbatt_op *ops, int start, int count, double t, do
                 return i;
             }
         }
+    }
+    return -1;
+}
+
+/*
+ * Run ops[start .. count-1] and then the whole sequence for each later step, for steps k ..
+ * k_end-1 of a segment of n steps from t0 to t1: step j from tj = t0 + j*h, of h, or of t1 - tj
+ * for the last (j = n - 1). Returns -1 when all ran, else as orbatt_exchange_run, with at[0]
+ * the step whose operation stopped (the caller resumes with start = the next operation, k = at[0]).
+ */
+__attribute__((visibility("default")))
+int orbatt_exchange_steps(const orbatt_op *ops, int start, int count, double t0, double h,
+                          int64_t k, int64_t k_end, int64_t n, double t1,
+                          orbatt_monitor *mon, int *stop, int64_t *at)
+{
+    for (; k < k_end; k++) {
+        double tk = t0 + (double)k * h;
+        double hk = k < n - 1 ? h : t1 - tk;
+        int i = orbatt_exchange_run(ops, start, count, tk, hk, mon, stop);
+        if (i >= 0) {
+            at[0] = k;
+            return i;
+        }
+        start = 0;
     }
     return -1;
 }
