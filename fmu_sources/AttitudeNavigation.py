@@ -13,8 +13,8 @@ class AttitudeNavigationKernel(Clock):
 
     def outputs(self, x):
         """(σ̂, ω̂) from x = (σ, ω): the errors held at the time ``t``, drawn once per update."""
-        s, w = self.logic.estimate(self.t, x[:3], x[3:])
-        return s + w
+        sigma, omega = x
+        return self.logic.estimate(self.t, sigma, omega)
 
 
 class AttitudeNavigation(ClockedSlave):
@@ -28,4 +28,4 @@ class AttitudeNavigation(ClockedSlave):
         self.kernel.logic = attitude_navigation({p.name: x for p, x in zip(self.PORTS, self.v)})
 
     def compute(self):
-        self.put_block(self.KERNEL_OUTPUTS, self.kernel.outputs(self.kernel_inputs()))
+        self.put_kernel_outputs(self.kernel.outputs(self.kernel_inputs()))

@@ -10,9 +10,10 @@ class LyapunovMRPControllerKernel:
 
     def outputs(self, x):
         """(wheel_torque, sigma_err, attitude_error, slew_time) from x = (σ, ω, h_body, σ_ref, ω_ref, ext_torque)."""
-        out = lyapunov_control(self.body, self.k1, self.k2, x[0:3], x[3:6], x[6:9], x[9:12], x[12:15], x[15:18],
+        sigma, omega, h, sigma_ref, omega_ref, ext_torque = x
+        out = lyapunov_control(self.body, self.k1, self.k2, sigma, omega, h, sigma_ref, omega_ref, ext_torque,
                                self.torque_max, self.saturate, self.slew_margin, self.slew_factor)
-        return (*out.wheel_torque, *out.sigma_err, float(out.attitude_error), float(out.slew_time))
+        return out.wheel_torque, out.sigma_err, out.attitude_error, out.slew_time
 
 
 class LyapunovMRPController(PortSlave):
@@ -32,4 +33,4 @@ class LyapunovMRPController(PortSlave):
         k.slew_margin, k.slew_factor = v[ix["slew_margin"]], v[ix["slew_margin_factor"]]
 
     def compute(self):
-        self.put_block(self.KERNEL_OUTPUTS, self.kernel.outputs(self.kernel_inputs()))
+        self.put_kernel_outputs(self.kernel.outputs(self.kernel_inputs()))

@@ -10,9 +10,10 @@ class MRPFeedbackControllerKernel:
 
     def outputs(self, x):
         """(wheel_torque, sigma_err, attitude_error, slew_time) from x = (σ, ω, h_wheel, σ_ref, ω_ref, ext_torque)."""
-        out = mrp_feedback_control(self.body, self.K, self.P, x[0:3], x[3:6], x[6:9], x[9:12], x[12:15], x[15:18],
+        sigma, omega, h, sigma_ref, omega_ref, ext_torque = x
+        out = mrp_feedback_control(self.body, self.K, self.P, sigma, omega, h, sigma_ref, omega_ref, ext_torque,
                                    self.torque_max, self.saturate, self.slew_margin, self.slew_factor)
-        return (*out.wheel_torque, *out.sigma_err, float(out.attitude_error), float(out.slew_time))
+        return out.wheel_torque, out.sigma_err, out.attitude_error, out.slew_time
 
 
 class MRPFeedbackController(PortSlave):
@@ -33,4 +34,4 @@ class MRPFeedbackController(PortSlave):
         k.slew_margin, k.slew_factor = v[ix["slew_margin"]], v[ix["slew_margin_factor"]]
 
     def compute(self):
-        self.put_block(self.KERNEL_OUTPUTS, self.kernel.outputs(self.kernel_inputs()))
+        self.put_kernel_outputs(self.kernel.outputs(self.kernel_inputs()))

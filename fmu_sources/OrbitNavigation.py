@@ -14,8 +14,9 @@ class OrbitNavigationKernel(Clock):
 
     def outputs(self, x):
         """The estimated chaser r, v and target r, v from the true ones, x: the errors held at ``t``."""
-        (erc, evc), (ert, evt) = self.logic.estimate(self.t, (x[0:3], x[3:6]), (x[6:9], x[9:12]))
-        return erc + evc + ert + evt
+        rc, vc, rt, vt = x
+        (erc, evc), (ert, evt) = self.logic.estimate(self.t, (rc, vc), (rt, vt))
+        return erc, evc, ert, evt
 
 
 class OrbitNavigation(ClockedSlave):
@@ -29,4 +30,4 @@ class OrbitNavigation(ClockedSlave):
         self.kernel.logic = orbit_navigation({p.name: x for p, x in zip(self.PORTS, self.v)})
 
     def compute(self):
-        self.put_block(self.KERNEL_OUTPUTS, self.kernel.outputs(self.kernel_inputs()))
+        self.put_kernel_outputs(self.kernel.outputs(self.kernel_inputs()))

@@ -9,9 +9,9 @@ class WheelBodyKernel:
     __slots__ = ("body", "max_substep", "speed_max", "sigma", "h_b", "h_a", "omega", "applied")
 
     def step(self, t, h, x):
-        """Advance by h [s] with the motor torques g_a = x[0:3] and the external torque g_e = x[3:6]
-        [N·m] held; (σ, ω, h_B, h_a) at t + h."""
-        g_a, g_e = x[:3], x[3:]
+        """Advance by h [s] with x = (g_a, g_e), the motor and the external torques [N·m], held;
+        (σ, ω, h_B, h_a) at t + h."""
+        g_a, g_e = x
         h_a0 = self.h_a
         self.sigma, self.h_b, self.h_a = attitude.integrate(
             self.body, self.sigma, self.h_b, self.h_a, g_a, g_e, h, self.max_substep, self.speed_max)
@@ -19,9 +19,9 @@ class WheelBodyKernel:
         return self.state()
 
     def state(self):
-        """(σ, ω, h_B, h_a) as one tuple, ω [rad/s] from the momenta."""
+        """(σ, ω, h_B, h_a), ω [rad/s] from the momenta."""
         self.omega = attitude.body_rate(self.body, self.h_b, self.h_a)
-        return (*self.sigma, *self.omega, *self.h_b, *self.h_a)
+        return self.sigma, self.omega, self.h_b, self.h_a
 
 
 class WheelRigidBody(PortSlave):
@@ -39,10 +39,10 @@ class WheelRigidBody(PortSlave):
         k.applied = (0.0, 0.0, 0.0)
         k.sigma = to_short(self.vec("sigma0"))
         k.h_b, k.h_a = attitude.initial_momenta(k.body, self.vec("omega0"), self.vec("wheel_speed0"))
-        self.put_block(self.KERNEL_OUTPUTS, k.state())
+        self.put_kernel_outputs(k.state())
 
     def advance(self, t, h):
-        self.put_block(self.KERNEL_OUTPUTS, self.kernel.step(t, h, self.kernel_inputs()))
+        self.put_kernel_outputs(self.kernel.step(t, h, self.kernel_inputs()))
 
     def compute_lazy(self):
         k = self.kernel

@@ -837,7 +837,10 @@ typedef struct {
     int kernel_kind;
     PyObject *kernel, *m_kernel_error, *m_kernel_rejected, *m_kernel_store;
     PyObject *s_ready;
+    /* its inputs and outputs by name (groups): group g has k_*_size[g] (1 or 3) refs, the next ones
+     * of k_in / k_out; k_all: every output's ref */
     Py_ssize_t k_nin, k_nout, k_nall;
+    int k_in_size[KERNEL_VRS], k_out_size[KERNEL_VRS];
     Py_ssize_t k_in[KERNEL_VRS], k_out[KERNEL_VRS], k_all[KERNEL_VRS];
     /* direct (the slave's _direct): -1 not asked yet, 0 call get_real / set_real; 1 or 2: write
      * `values` here, and read them here while the slave's _dirty (1) or _in_init (2) is false */
@@ -885,17 +888,34 @@ static void drop_slave(orbatt_component *oc)
 }
 
 /* Read a tuple of ints (value references within the slave's `n` values) into out[]; its length,
- * or -1 when it is not such a tuple (or longer than KERNEL_VRS). */
-static Py_ssize_t read_refs(PyObject *refs, Py_ssize_t n, Py_ssize_t out[])
+ * or -1 when it is not such a tuple (or longer than `room`). */
+static Py_ssize_t read_refs(PyObject *refs, Py_ssize_t n, Py_ssize_t out[], Py_ssize_t room)
 {
     Py_ssize_t len = refs ? py.PyTuple_Size(refs) : -1;
-    if (len < 0 || len > KERNEL_VRS)
+    if (len < 0 || len > room)
         return -1;
     for (Py_ssize_t i = 0; i < len; i++) {
         long r = py.PyLong_AsLong(py.PyTuple_GetItem(refs, i));
         if (r < 0 || r >= n)
             return -1;
         out[i] = (Py_ssize_t)r;
+    }
+    return len;
+}
+
+/* Read a tuple of groups (tuples of 1 or 3 refs) into sizes[] and, one after the other, refs[];
+ * the number of groups, or -1 when it is not such a tuple (or too long). */
+static Py_ssize_t read_groups(PyObject *groups, Py_ssize_t n, int sizes[], Py_ssize_t refs[])
+{
+    Py_ssize_t len = groups ? py.PyTuple_Size(groups) : -1, used = 0;
+    if (len < 0 || len > KERNEL_VRS)
+        return -1;
+    for (Py_ssize_t g = 0; g < len; g++) {
+        Py_ssize_t m = read_refs(py.PyTuple_GetItem(groups, g), n, refs + used, KERNEL_VRS - used);
+        if (m != 1 && m != 3)
+            return -1;
+        sizes[g] = (int)m;
+        used += m;
     }
     return len;
 }
@@ -909,9 +929,9 @@ static void claim_kernel(orbatt_component *oc)
     if (spec && spec != py.none && py.PyTuple_Size(spec) == 5 && n >= 0) {
         long kind = py.PyLong_AsLong(py.PyTuple_GetItem(spec, 0));
         PyObject *kernel = py.PyTuple_GetItem(spec, 1);
-        oc->k_nin = read_refs(py.PyTuple_GetItem(spec, 2), n, oc->k_in);
-        oc->k_nout = read_refs(py.PyTuple_GetItem(spec, 3), n, oc->k_out);
-        oc->k_nall = read_refs(py.PyTuple_GetItem(spec, 4), n, oc->k_all);
+        oc->k_nin = read_groups(py.PyTuple_GetItem(spec, 2), n, oc->k_in_size, oc->k_in);
+        oc->k_nout = read_groups(py.PyTuple_GetItem(spec, 3), n, oc->k_out_size, oc->k_out);
+        oc->k_nall = read_refs(py.PyTuple_GetItem(spec, 4), n, oc->k_all, KERNEL_VRS);
         PyObject *m_error = py.PyObject_GetAttrString(oc->slave, "_kernel_error");
         PyObject *m_rejected = py.PyObject_GetAttrString(oc->slave, "_kernel_rejected");
         PyObject *m_store = py.PyObject_GetAttrString(oc->slave, "_kernel_store");
@@ -1143,20 +1163,95 @@ static void drain_log(orbatt_component *oc)
  * its inputs as one tuple of the slave's own value objects, its result stored into `values` as
  * the slave's put_block would, and every output checked as its _check_outputs does.
  */
-/* A new tuple of the kernel's inputs: the objects of `values` at k_in (NULL on error). */
+/* A new tuple of the kernel's inputs, one entry per group: a tuple of the objects of `values` at
+ * its 3 refs, or the object at its one ref (NULL on error). */
 static PyObject *kernel_inputs(orbatt_component *oc)
 {
     PyObject *x = py.PyTuple_New(oc->k_nin);
-    for (Py_ssize_t i = 0; x && i < oc->k_nin; i++) {
-        PyObject *item = py.PyList_GetItem(oc->values, oc->k_in[i]);
-        if (!item) {
+    const Py_ssize_t *ref = oc->k_in;
+    for (Py_ssize_t g = 0; x && g < oc->k_nin; g++) {
+        int m = oc->k_in_size[g];
+        PyObject *entry = m == 3 ? py.PyTuple_New(3) : NULL;
+        for (int i = 0; i < m; i++) {
+            PyObject *item = py.PyList_GetItem(oc->values, ref[i]);
+            if (!item) {
+                Py_CLEAR(entry);
+                Py_CLEAR(x);
+                break;
+            }
+            py.Py_IncRef(item);
+            if (m == 3)
+                py.PyTuple_SetItem(entry, i, item);     /* steals the reference */
+            else
+                entry = item;
+        }
+        if (!x)
+            break;
+        if (!entry) {
             Py_CLEAR(x);
             break;
         }
-        py.Py_IncRef(item);
-        py.PyTuple_SetItem(x, i, item);     /* steals the reference */
+        py.PyTuple_SetItem(x, g, entry);
+        ref += m;
     }
     return x;
+}
+
+/* 1 when the kernel's result `res` has the shape of its outputs: a tuple of one entry per group, a
+ * tuple of 3 for a vector, an object with a float value (stored into `d`) for a scalar; 0 when not
+ * (no Python error left). With `finite`, also 0 when a value is not finite. */
+static int result_fits(orbatt_component *oc, PyObject *res, double d[], int finite)
+{
+    if (py.PyTuple_Size(res) != oc->k_nout) {
+        py.PyErr_Clear();
+        return 0;
+    }
+    Py_ssize_t j = 0;
+    for (Py_ssize_t g = 0; g < oc->k_nout; g++) {
+        PyObject *entry = py.PyTuple_GetItem(res, g);
+        if (oc->k_out_size[g] == 3) {
+            if (py.PyTuple_Size(entry) != 3) {
+                py.PyErr_Clear();
+                return 0;
+            }
+            for (Py_ssize_t i = 0; i < 3; i++)
+                d[j++] = py.PyFloat_AsDouble(py.PyTuple_GetItem(entry, i));
+        } else {
+            d[j++] = py.PyFloat_AsDouble(entry);
+        }
+        if (py.PyErr_Occurred()) {
+            py.PyErr_Clear();
+            return 0;
+        }
+    }
+    for (Py_ssize_t i = 0; finite && i < j; i++)
+        if (!isfinite(d[i]))
+            return 0;
+    return 1;
+}
+
+/* Store a result that fits (result_fits) at the output refs as put_kernel_outputs does: a vector's
+ * items as they are (a slice assignment), a scalar as float(x), i.e. the float of value d. 0 on
+ * error (a float not made). */
+static int store_result(orbatt_component *oc, PyObject *res, const double d[])
+{
+    Py_ssize_t j = 0;
+    for (Py_ssize_t g = 0; g < oc->k_nout; g++) {
+        PyObject *entry = py.PyTuple_GetItem(res, g);
+        if (oc->k_out_size[g] == 3) {
+            for (Py_ssize_t i = 0; i < 3; i++, j++) {
+                PyObject *item = py.PyTuple_GetItem(entry, i);
+                py.Py_IncRef(item);
+                py.PyList_SetItem(oc->values, oc->k_out[j], item);    /* steals the reference */
+            }
+        } else {
+            PyObject *x = py.PyFloat_FromDouble(d[j]);
+            if (!x)
+                return 0;
+            py.PyList_SetItem(oc->values, oc->k_out[j++], x);
+        }
+    }
+    return 1;
 }
 
 /* 1 when every value of `values` at refs[0..n-1] is a finite number, 0 when one is not, -1 with a
@@ -1206,13 +1301,9 @@ static fmi2Status kernel_step(orbatt_component *oc, fmi2Real t, fmi2Real h)
         Py_XDECREF(tb);
         return kernel_verdict(oc, verdict);
     }
-    if (py.PyTuple_Size(res) == oc->k_nout) {
-        for (Py_ssize_t i = 0; i < oc->k_nout; i++) {
-            PyObject *item = py.PyTuple_GetItem(res, i);
-            py.Py_IncRef(item);
-            py.PyList_SetItem(oc->values, oc->k_out[i], item);      /* steals the reference */
-        }
-    } else {                            /* not a tuple of one value per output: put_block decides */
+    double d[KERNEL_VRS];
+    if (!(result_fits(oc, res, d, 0) && store_result(oc, res, d))) {
+        /* not one tuple of 3 per vector and one number per scalar: put_kernel_outputs decides */
         py.PyErr_Clear();
         PyObject *stored = py.PyObject_CallFunctionObjArgs(oc->m_kernel_store, res, NULL);
         if (!stored) {
@@ -1251,20 +1342,10 @@ static int kernel_outputs(orbatt_component *oc)
     PyObject *res = x ? py.PyObject_CallFunctionObjArgs(oc->kernel, x, NULL) : NULL;
     Py_XDECREF(x);
     int done = 0;
-    if (res && py.PyTuple_Size(res) == oc->k_nout) {
-        done = 1;
-        for (Py_ssize_t i = 0; i < oc->k_nout && done; i++) {
-            double d = py.PyFloat_AsDouble(py.PyTuple_GetItem(res, i));
-            done = isfinite(d) && !py.PyErr_Occurred();
-        }
-        for (Py_ssize_t i = 0; i < oc->k_nout && done; i++) {
-            PyObject *item = py.PyTuple_GetItem(res, i);
-            py.Py_IncRef(item);
-            py.PyList_SetItem(oc->values, oc->k_out[i], item);      /* steals the reference */
-        }
-        if (done && py.PyObject_SetAttr(oc->slave, oc->s_dirty, py.false_) < 0)
-            done = 0;                   /* cannot be: then get_real computes them again */
-    }
+    double d[KERNEL_VRS];
+    /* stored, _dirty is cleared; were that to fail, get_real would compute the outputs again */
+    if (res && result_fits(oc, res, d, 1) && store_result(oc, res, d))
+        done = py.PyObject_SetAttr(oc->slave, oc->s_dirty, py.false_) == 0;
     Py_XDECREF(res);
     py.PyErr_Clear();
     return done;

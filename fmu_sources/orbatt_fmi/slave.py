@@ -96,12 +96,13 @@ class PortSlave(Fmi2Slave):
     #: The model's kernel (optional): a class with ``__slots__`` whose instance, :attr:`kernel` (made
     #: with the slave), holds what the model's step or outputs need and has ``step(t, h, x)`` (a
     #: stateful model: advance from t to t + h [s] with the inputs ``x`` held, return the outputs at
-    #: t + h) or ``outputs(x)`` (a :attr:`FEEDTHROUGH` model: the outputs from the inputs ``x``,
-    #: changing nothing). ``x`` is the tuple of the values of :attr:`KERNEL_INPUTS` (names of vectors
-    #: of three or scalars, in order); the result a tuple of the values of :attr:`KERNEL_OUTPUTS`.
-    #: The slave's :meth:`advance` is then ``self.put_block(self.KERNEL_OUTPUTS,
-    #: self.kernel.step(t, h, self.kernel_inputs()))`` (or its :meth:`compute` the same with
-    #: ``outputs``), and the FMU's life-cycle library calls the kernel itself (:meth:`_kernel`).
+    #: t + h) or ``outputs(x)`` (a :attr:`FEEDTHROUGH` model: the outputs from the inputs ``x``;
+    #: called again with the same inputs it gives the same outputs). ``x`` has one entry per name
+    #: of :attr:`KERNEL_INPUTS` (a tuple of 3 for a vector ``name[1..3]``, the value of a scalar),
+    #: the result one per name of :attr:`KERNEL_OUTPUTS` (a tuple of 3 for a vector, a number).
+    #: The slave's :meth:`advance` is then ``self.put_kernel_outputs(self.kernel.step(t, h,
+    #: self.kernel_inputs()))`` (or its :meth:`compute` the same with ``outputs``), and the FMU's
+    #: life-cycle library calls the kernel itself (:meth:`_kernel`).
     #: Slots, because the slave's own attributes are many: read in the slave, each costs a
     #: dictionary lookup that Python does not specialise (about 300 instructions per read).
     KERNEL = None
@@ -154,10 +155,9 @@ class PortSlave(Fmi2Slave):
         outs = sorted(self._output_vrs)
         self._outputs_of = itemgetter(*outs, *outs[:1]) if outs else (lambda v: ())
         self._output_list = tuple(outs)     # the indices of _outputs_of's values, in order
-        self._kernel_in = self._refs(self.KERNEL_INPUTS)
-        self._kernel_out = self._refs(self.KERNEL_OUTPUTS)
-        # the kernel's inputs as one tuple in one C call (as _outputs_of: never a bare value)
-        self._kernel_in_of = itemgetter(*self._kernel_in, *self._kernel_in[:1]) if self._kernel_in else None
+        self._kernel_in = tuple(self._refs((n,)) for n in self.KERNEL_INPUTS)      # per name, its refs
+        self._kernel_out = tuple(self._refs((n,)) for n in self.KERNEL_OUTPUTS)
+        self._kernel_in_of = tuple(itemgetter(*g) for g in self._kernel_in)    # a 3-tuple, or a value
         self.kernel = self.KERNEL() if self.KERNEL is not None else None
         for i, p in enumerate(self.PORTS):
             kw = dict(causality=_CAUSALITY[p.causality],
@@ -182,8 +182,18 @@ class PortSlave(Fmi2Slave):
         return tuple(out)
 
     def kernel_inputs(self):
-        """The values of :attr:`KERNEL_INPUTS`, one tuple in their order (the kernel's ``x``)."""
-        return self._kernel_in_of(self.v)[:len(self._kernel_in)]
+        """The kernel's ``x``: per name of :attr:`KERNEL_INPUTS`, a tuple of 3 or a value."""
+        v = self.v
+        return tuple(get(v) for get in self._kernel_in_of)
+
+    def put_kernel_outputs(self, values):
+        """Store a kernel's result, one entry per name of :attr:`KERNEL_OUTPUTS` (:meth:`put`)."""
+        names = self.KERNEL_OUTPUTS
+        if len(values) != len(names):
+            raise CoreError(f"the kernel gave {len(values)} values for the {len(names)} outputs "
+                            f"{', '.join(names)}")
+        for name, value in zip(names, values):
+            self.put(name, value)
 
     def vec(self, name):
         """Tuple of the values of ``name[1..3]``."""
@@ -446,26 +456,30 @@ class PortSlave(Fmi2Slave):
     def _kernel(self):
         """How the FMU's life-cycle library may call the model's :attr:`KERNEL` itself
         (fmu_sources/native/lifecycle.c asks once per slave object): None, never; or
-        ``(kind, function, input_refs, output_refs, all_output_refs)``.
+        ``(kind, function, input_refs, output_refs, all_output_refs)``, the refs of inputs and
+        outputs per name (a vector's three consecutive ones, or one).
 
         * kind 1, ``kernel.step`` of a stateful slave that overrides neither :meth:`do_step`
           nor :meth:`_check_outputs`: fmi2DoStep, when no error is pending (``_init_failed``,
-          ``_failed``), calls ``step(t, h, x)`` with ``x`` the values of ``input_refs``, stores
-          the result at ``output_refs``, sets ``_lazy_stale`` and checks that every output
+          ``_failed``), calls ``step(t, h, x)`` with ``x`` the inputs, stores the result as
+          :meth:`put_kernel_outputs` does (calls it when the result is not one tuple of 3 per
+          vector and one number per scalar), sets ``_lazy_stale`` and checks that every output
           (``all_output_refs``) is finite: what :meth:`do_step` does. An exception goes to
           :meth:`_kernel_error`, an output not finite to :meth:`_kernel_rejected`.
         * kind 2, ``kernel.outputs`` of a :attr:`FEEDTHROUGH` slave that overrides neither
           :meth:`get_real` nor :meth:`_refresh`, whose :attr:`KERNEL_OUTPUTS` are all its
           outputs: fmi2GetReal of outputs after new inputs, when ``_ready`` and not
           ``_in_init``, calls ``outputs(x)``; all finite, it stores them and sets ``_dirty`` to
-          False, what :meth:`_refresh` does; otherwise (an exception, a value not finite) it
-          calls :meth:`get_real`, which computes the same again and reports the error."""
+          False, what :meth:`_refresh` does; otherwise (an exception, a value not finite, a
+          result of another shape) it calls :meth:`get_real`, which computes the same again
+          and reports the error."""
         cls, k = type(self), self.kernel
         outs, ins = self._kernel_out, self._kernel_in
-        if k is None or not outs:
+        if k is None or not outs or not all(len(g) == 1 or g == (g[0], g[0] + 1, g[0] + 2) for g in outs):
             return None
+        every = sorted(i for g in outs for i in g)
         if (self.FEEDTHROUGH and hasattr(k, "outputs") and cls.get_real is PortSlave.get_real
-                and cls._refresh is PortSlave._refresh and sorted(outs) == sorted(self._output_vrs)):
+                and cls._refresh is PortSlave._refresh and every == sorted(self._output_vrs)):
             return (2, k.outputs, ins, outs, self._output_list)
         if (not self.FEEDTHROUGH and hasattr(k, "step") and cls.do_step is PortSlave.do_step
                 and cls._check_outputs is PortSlave._check_outputs):
@@ -473,9 +487,9 @@ class PortSlave(Fmi2Slave):
         return None
 
     def _kernel_store(self, values):
-        """Store a step kernel's result that is not a tuple of one value per output
-        (fmu_sources/native/lifecycle.c): what :meth:`advance` does with it."""
-        self.put_block(self.KERNEL_OUTPUTS, values)
+        """Store a step kernel's result that is not one tuple of 3 per vector and one number per
+        scalar (fmu_sources/native/lifecycle.c): what :meth:`advance` does with it."""
+        self.put_kernel_outputs(values)
 
     def _kernel_error(self, exc):
         """The step kernel raised ``exc`` (fmu_sources/native/lifecycle.c): what :meth:`do_step`

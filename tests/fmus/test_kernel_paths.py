@@ -3,9 +3,10 @@
 A slave with a :attr:`orbatt_fmi.PortSlave.KERNEL` is stepped (a stateful model) or evaluated (a
 feedthrough model) by the library calling the kernel itself. Every way a kernel can answer must
 give what pythonfmu's path (the slave's ``do_step`` and ``get_real``) gives: the same values,
-statuses and log lines. The probe's input ``mode`` picks the answer: 0 a tuple (the normal case),
-1 a list (stored by ``put_block``), 2 an output that is not finite, 3 an exception, 4 a tuple of
-the wrong length.
+statuses and log lines. The probe's input ``mode`` picks the answer: 0 the output vector as a
+tuple (the normal case), 1 as a list (stored by ``put_kernel_outputs``), 2 with a value that is
+not finite, 3 an exception, 4 a vector of two values, 5 one entry too many, 6 a vector of three
+strings.
 """
 import math
 import textwrap
@@ -32,14 +33,18 @@ PROBE = textwrap.dedent('''
 
     def answer(mode, y):
         if mode == 1:
-            return list(y)
+            return (list(y),)
         if mode == 2:
-            return (y[0], float("inf"), y[2])
+            return ((y[0], float("inf"), y[2]),)
         if mode == 3:
             raise ValueError("probe: deliberate failure")
         if mode == 4:
-            return y[:2]
-        return y
+            return (y[:2],)
+        if mode == 5:
+            return (y, 1.0)
+        if mode == 6:
+            return (("a", "b", "c"),)
+        return (y,)
 
 
     class ProbeKernel:
@@ -68,10 +73,10 @@ PROBE = textwrap.dedent('''
             self.kernel.s = 0.0
 
         def advance(self, t, h):
-            self.put_block(self.KERNEL_OUTPUTS, self.kernel.step(t, h, self.kernel_inputs()))
+            self.put_kernel_outputs(self.kernel.step(t, h, self.kernel_inputs()))
 
         def compute(self):
-            self.put_block(self.KERNEL_OUTPUTS, self.kernel.outputs(self.kernel_inputs()))
+            self.put_kernel_outputs(self.kernel.outputs(self.kernel_inputs()))
 ''')
 
 
@@ -115,25 +120,34 @@ def load_probe(probes):
 
 
 def _drive(f, model, modes):
-    """Per step: set u and mode, read y, step; the values, statuses and this instance's log lines."""
+    """Per step: set u and mode, read y, step, read y; the values (or the failed read's status),
+    the step's status and this instance's log lines."""
     from fmpy.fmi1 import FMICallException
+
+    def read():
+        try:
+            return list(f.get("y"))
+        except FMICallException as exc:
+            return ("read failed", exc.status)
     f.init()
     rows, n0 = [], len(f.log)
     for k, mode in enumerate(modes):
         f.set(u=0.5 + k, mode=float(mode))
-        y = list(f.get("y"))
+        y = read()
         try:
             f.fmu.doStep(0.5 * k, 0.5)
             status = 0
         except FMICallException as exc:
             status = exc.status
-        rows.append((mode, y, status, list(f.get("y"))))
+        rows.append((mode, y, status, read()))
     lines = [(s, m.replace(f.name, "X")) for name, s, _, m in f.log[n0:] if name == f.name]
     return rows, lines
 
 
-@pytest.mark.parametrize("model", ("ProbeStep", "ProbeOutputs"))
-@pytest.mark.parametrize("mode", (1, 2, 3, 4))
+# (ProbeStep, 6) is not compared: strings stored in a stateful model's outputs stay there, and
+# pythonfmu's own fmi2GetReal then returns with a Python error set (a SystemError in the host)
+@pytest.mark.parametrize("model, mode", [(m, k) for m in ("ProbeStep", "ProbeOutputs") for k in range(1, 7)
+                                         if (m, k) != ("ProbeStep", 6)])
 def test_every_kernel_answer_is_handled_as_pythonfmu_does(load_probe, monkeypatch, model, mode):
     modes = [0, 0, mode, 0, 0]
     runs = []
