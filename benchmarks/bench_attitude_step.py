@@ -1,30 +1,34 @@
 """FMI cost of one attitude step (WheelRigidBody + LyapunovMRPController FMUs), broken down.
 
-One attitude step of the master (``FMIAttitudeLoop.step``) is: controller
-torque → attitude inputs, fmi2DoStep(attitude), attitude state → controller
-inputs, fmi2DoStep(controller): 2 fmi2GetReal, 2 fmi2SetReal, 2 fmi2DoStep.
-The same step is timed five ways, in one process, on the same FMU instances:
+One attitude step of the master is: controller torque → attitude inputs, fmi2DoStep(attitude),
+attitude state → controller inputs, fmi2DoStep(controller): 2 fmi2GetReal, 2 fmi2SetReal,
+2 fmi2DoStep. The paper's algorithm makes the steps between two recorded rows (20 steps: rows
+every 10 s, steps of 0.5 s) in one call, ``AttitudeLoop.steps``. The same step is timed these
+ways, in one process, on the same FMU instances:
 
-* ``master``  – ``FMISystem.attitude.step(t, h)``: what the algorithms call (its six
-  FMI calls made by one call into the master's C exchange, master/fmi/exchange.py);
-* ``native``  – that one C call alone (no Python around it);
-* ``python``  – the same step on the Python exchange (``ORBATT_EXCHANGE=python``:
-  the six calls one by one from Python, each marked by the monitor's wrapper);
-* ``raw``     – the six C calls alone through :class:`master.fmi.fmu.FastCalls`
-  with preallocated arrays (no master Python code around them, no monitor);
+* ``master``   – ``FMISystem.attitude.steps`` over 20 steps at a time, as the algorithm calls it
+  (natively one call into the master's C exchange, master/fmi/exchange.py: the six FMI calls of
+  each step, made in C);
+* ``master-1`` – ``FMISystem.attitude.step``, one call per step (one C call per step);
+* ``native``   – the C call of 20 steps alone (no Python around it);
+* ``python``   – the Python exchange (``ORBATT_EXCHANGE=python``: the six calls one by one from
+  Python, each marked by the monitor's wrapper);
 * ``pythonfmu`` – ``master`` on a second pair of the same FMUs instantiated with
   ``ORBATT_FMU_FAST_PATH=0`` (the life-cycle library forwards every call to pythonfmu);
-* ``slave``   – the six Python methods pythonfmu's C++ layer calls on the two
-  slave objects (``get_real``, ``set_real``, ``do_step``), called directly;
-* ``core``    – ``CoreSystem.attitude.step(t, h)``: the same physics without FMI
-  (Lyapunov control law, RK4, body rate);
-* and the slave physics it contains (the same core calls).
+* ``raw``      – the six C calls through :class:`master.fmi.fmu.FastCalls` from Python with
+  preallocated arrays (no monitor);
+* ``kernel``   – what the FMUs' life-cycle library calls in Python at each step: the
+  controller's kernel ``outputs(x)`` and the attitude's kernel ``step(t, h, x)`` (the
+  slaves' :attr:`KERNEL`), their inputs taken from the slaves' values;
+* ``slave``    – the six Python methods pythonfmu's C++ layer calls on the two slave objects
+  (``get_real``, ``set_real``, ``do_step``), called directly;
+* ``core``     – ``CoreSystem.attitude.steps`` over 20 steps at a time: the same physics
+  without FMI (Lyapunov control law, RK4, body rate).
 
-Breakdown per step: master side = master − native (the Python around the C call:
-unpacking the outputs); C exchange + pythonfmu crossing = native − slave (with the
-supervisor's call monitor of ``orbatt run``, :mod:`master.fmi.monitor`, unless
-``--unsupervised``); slave adapter = slave − core; FMI cost = master − core. For the
-Python exchange: master side = python − raw, ctypes + crossing = raw − slave.
+Breakdown per step: master side = master − native (the Python around the C call: unpacking
+the outputs); C exchange + life-cycle library = native − kernel (with the supervisor's call
+monitor of ``orbatt run``, :mod:`master.fmi.monitor`, unless ``--unsupervised``); kernel
+adapter = kernel − core; FMI cost = master − core.
 
 Run:  python benchmarks/bench_attitude_step.py [--n 2000] [--repeat 25]
 """
@@ -65,9 +69,12 @@ def _slave_object(model, instance):
     raise RuntimeError(f"no {model} slave object for instance {instance!r}")
 
 
+CHUNK = 20      # steps per AttitudeLoop.steps call: rows every 10 s, steps of 0.5 s
+
+
 def make_runners(fmi, core, h, others=None):
-    """{name: run(n)} for the master, raw, slave and core ways of stepping the attitude loop, and
-    for the attitude loops ``others`` ({name: loop}) stepped as the master's."""
+    """{name: run(n)} for the ways of stepping the attitude loop (module docstring), and for the
+    attitude loops ``others`` ({name: loop}) stepped as the master's."""
     loop, cloop = fmi.attitude, core.attitude
     att, ctrl = loop.att, loop.ctrl
     clock = {"t": 0.0}
@@ -82,23 +89,36 @@ def make_runners(fmi, core, h, others=None):
             clock["t"] = t
         return run
 
+    def chunked(steps):
+        """run(n): ``steps(t0, h, k, k + CHUNK, n, t0 + n·h)`` over n steps from the shared clock."""
+        def run(n):
+            t0 = clock["t"]
+            t1 = t0 + n * h
+            for k in range(0, n, CHUNK):
+                steps(t0, h, k, min(k + CHUNK, n), n, t1)
+            clock["t"] = t1
+        return run
+
     from master.engine.fmi_system import FMIAttitudeLoop
     from master.engine.topology import coupled_connections
     ploop = FMIAttitudeLoop(att, ctrl, coupled_connections(), native=False)   # same instances
     ploop.set_reference((0.2, -0.1, 0.3))
 
-    runs = {"master": stepping(loop.step)}
+    runs = {"master": chunked(loop.steps), "master-1": stepping(loop.step)}
     if loop._ex.c_call is not None:
+        import ctypes
+        from master.fmi import exchange
         fn, (ops, start, count), (mon, stop) = loop._ex.c_call
+        steps_fn, at = exchange._steps_fn, ctypes.c_int64(0)
+        at_p = ctypes.addressof(at)
 
-        def native(t, h):
-            if fn(ops, start, count, t, h, mon, stop) >= 0:
+        def native(t0, h, k, k_end, n, t1):
+            if steps_fn(ops, start, count, t0, h, k, k_end, n, t1, mon, stop, at_p) >= 0:
                 raise RuntimeError("an FMI call failed")
-        runs["native"] = stepping(native)
-    runs["python"] = stepping(ploop.step)
+        runs["native"] = chunked(native)
+    runs["python"] = chunked(ploop.steps)
     for name, other in (others or {}).items():
-        runs[name] = stepping(other.step)
-    core_run = stepping(cloop.step)
+        runs[name] = chunked(other.steps)
 
     # the raw calls: same value references as the links, one shared array per link
     import ctypes
@@ -142,7 +162,18 @@ def make_runners(fmi, core, h, others=None):
             t += h
         clock["t"] = t
 
-    return {**runs, "raw": raw, "slave": slave, "core": core_run}
+    k_att, k_ctrl = so_att.kernel, so_ctrl.kernel
+    a_in, c_in = so_att.kernel_inputs, so_ctrl.kernel_inputs
+
+    def kernel(n):
+        t = clock["t"]
+        for _ in range(n):
+            k_ctrl.outputs(c_in())
+            k_att.step(t, h, a_in())
+            t += h
+        clock["t"] = t
+
+    return {**runs, "raw": raw, "kernel": kernel, "slave": slave, "core": chunked(cloop.steps)}
 
 
 def main(argv=None):
@@ -183,7 +214,7 @@ def main(argv=None):
     finally:
         fmi.close()
         slow.close()
-    m, r, s, c = res["master"], res["raw"], res["slave"], res["core"]
+    m, m1, r, s, k, c = (res[w] for w in ("master", "master-1", "raw", "slave", "kernel", "core"))
     x, p = res.get("native"), res["python"]
     print(f"attitude step, CPU time, {args.n} steps per run, best of {args.repeat}, "
           f"{'without' if args.unsupervised else 'with'} the supervisor's call monitor "
@@ -191,26 +222,25 @@ def main(argv=None):
     print(f"master's exchange: {fmi.attitude.exchange}")
     print(f"FMI/core per step: {m / c:.2f}x;  FMI cost per step (master − core): {m - c:.1f} µs")
     print(f"{'way':<10}{'µs/step':>9}")
-    for name in ("master", "native", "python", "pythonfmu", "raw", "slave", "core"):
+    for name in ("master", "master-1", "native", "python", "pythonfmu", "raw", "kernel", "slave", "core"):
         if name in res:
             print(f"{name:<10}{res[name]:>9.1f}")
     print("breakdown of the FMI cost [µs/step]:")
     if x is not None:
-        print(f"  master side (master − native)                  {m - x:7.1f}")
-        print(f"  C exchange + crossing into the slaves (native − slave) {x - s:5.1f}   (6 calls, one ctypes call)")
-    else:
-        print(f"  master side (master − raw)                     {m - r:7.1f}")
-        print(f"  ctypes + pythonfmu C++ crossing (raw − slave)  {r - s:7.1f}   (6 calls)")
-    print(f"  slave adapter (slave − core)                   {s - c:7.1f}")
-    print(f"  total (master − core)                          {m - c:7.1f}")
+        print(f"  master side (master − native)                        {m - x:6.1f}")
+        print(f"  C exchange + life-cycle library (native − kernel)    {x - k:6.1f}   (6 FMI calls per step, {CHUNK} steps per C call)")
+    print(f"  kernel adapter (kernel − core)                       {k - c:6.1f}")
+    print(f"  total (master − core)                                {m - c:6.1f}")
+    print(f"one call per step (master-1 − master): {m1 - m:.1f} µs per step more")
     print("the same step on the Python exchange (ORBATT_EXCHANGE=python):")
-    print(f"  FMI cost (python − core) {p - c:.1f} µs: master side (python − raw) {p - r:.1f}, "
-          f"ctypes + crossing (raw − slave) {r - s:.1f}, slave adapter {s - c:.1f}")
+    print(f"  FMI cost (python − core) {p - c:.1f} µs; the slaves' methods called directly (slave − core) "
+          f"{s - c:.1f} µs, the six C calls from Python (raw) {r:.1f} µs")
     if x is not None:
         print(f"  the native exchange saves {p - m:.1f} µs per step (the master's step {p / m:.2f}x faster)")
     q = res["pythonfmu"]
     print("the same step with the FMUs' fast path off (ORBATT_FMU_FAST_PATH=0: every call through pythonfmu):")
     print(f"  FMI cost (pythonfmu − core) {q - c:.1f} µs; the fast path saves {q - m:.1f} µs per step")
+
 
 if __name__ == "__main__":
     main()
