@@ -105,15 +105,11 @@ def make_runners(fmi, core, h, others=None):
     ploop.set_reference((0.2, -0.1, 0.3))
 
     runs = {"master": chunked(loop.steps), "master-1": stepping(loop.step)}
-    if loop._ex.c_call is not None:
-        import ctypes
-        from master.fmi import exchange
-        fn, (ops, start, count), (mon, stop) = loop._ex.c_call
-        steps_fn, at = exchange._steps_fn, ctypes.c_int64(0)
-        at_p = ctypes.addressof(at)
+    if loop._ex.c_steps is not None:
+        steps_fn, ctx = loop._ex.c_steps
 
         def native(t0, h, k, k_end, n, t1):
-            if steps_fn(ops, start, count, t0, h, k, k_end, n, t1, mon, stop, at_p) >= 0:
+            if steps_fn(ctx, 0, t0, h, k, k_end, n, t1) >= 0:
                 raise RuntimeError("an FMI call failed")
         runs["native"] = chunked(native)
     runs["python"] = chunked(ploop.steps)

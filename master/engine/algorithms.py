@@ -442,13 +442,16 @@ class AttitudeOnlyAlgorithm(_Base):
         n = max(1, math.ceil(self.t_end / h - 1e-9))
         every = max(1, round(self.sc.run.record_interval_s / h))
         self.record_sync(system, 0.0)
-        for k in range(n):
-            tk = k * h
-            hk = h if k < n - 1 else self.t_end - tk
-            att.step(tk, hk)
-            if (k + 1) % every == 0 or k == n - 1:
-                self.record_sync(system, tk + hk)
-                yield tk + hk
+        k = 0
+        while k < n:
+            # the steps up to the next recorded one (k + 1 a multiple of `every`, or the last): one call
+            j = min(k + every - 1 - k % every, n - 1)
+            att.steps(0.0, h, k, j + 1, n, self.t_end)
+            tj = j * h
+            t_after = tj + (h if j < n - 1 else self.t_end - tj)
+            self.record_sync(system, t_after)
+            yield t_after
+            k = j + 1
         self.out.t = self.t_end
 
 

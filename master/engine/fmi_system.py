@@ -143,6 +143,9 @@ class FMIAttitudeLoop:
             from_nav = inputs_from(connections, nav.name, controller.name)
             transfers.append(ex.link(nav, [src for src, _ in from_nav], controller, [dst for _, dst in from_nav]))
         ex.step(controller)
+        # after the steps between two rows: the controller's status, which the row reads
+        self._status = ex.after(controller, ["attitude_error", "slew_time"])
+        self._status_fresh = False
         self._ex = ex.build()
         self._exchange = ex.run
         self._run_steps = ex.run_steps
@@ -180,21 +183,27 @@ class FMIAttitudeLoop:
 
     def set_reference(self, sigma_ref: VecLike) -> None:
         self._ctrl_ref(sigma_ref)
+        self._status_fresh = False         # the controller's inputs changed since the steps
 
     def slew_time(self) -> float:
-        return self._ctrl_status()[1]
+        return self._status[1] if self._status_fresh else self._ctrl_status()[1]
 
     def attitude_error(self) -> float:
-        return self._ctrl_status()[0]
+        return self._status[0] if self._status_fresh else self._ctrl_status()[0]
 
     def step(self, t: float, h: float) -> None:
+        self._status_fresh = False
         self._exchange(t, h)
         g = self._torque
         self.wheel_torque = (g[0], g[1], g[2])
         self._unpack(self._state[:])
 
     def steps(self, t0: float, h: float, k: int, k_end: int, n: int, t1: float) -> None:
+        if k >= k_end:
+            return
+        self._status_fresh = False
         self._run_steps(t0, h, k, k_end, n, t1)
+        self._status_fresh = True
         g = self._torque
         self.wheel_torque = (g[0], g[1], g[2])
         self._unpack(self._state[:])

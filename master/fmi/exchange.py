@@ -45,6 +45,12 @@ _GET, _SET, _STEP = 0, 1, 2                                 # exchange.c OP_*
 _STOP_STATUS, _STOP_LOGGED_ERROR, _STOP_NONFINITE = 1, 2, 3  # exchange.c STOP_*
 
 
+class _Steps(ctypes.Structure):
+    """``orbatt_steps`` of exchange.c."""
+    _fields_ = [("ops", ctypes.c_void_p), ("count", ctypes.c_int32), ("tail", ctypes.c_int32),
+                ("mon", ctypes.c_void_p), ("stop", ctypes.c_void_p), ("at", ctypes.c_void_p)]
+
+
 class _Op(ctypes.Structure):
     """``orbatt_op`` of exchange.c."""
     _fields_ = [("kind", ctypes.c_int32), ("marked", ctypes.c_int32), ("function", ctypes.c_void_p),
@@ -186,9 +192,8 @@ def library() -> tuple[Any, str]:
                 fn.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_double,
                                ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p]
                 steps.restype = ctypes.c_int
-                steps.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_double,
-                                  ctypes.c_int64, ctypes.c_int64, ctypes.c_int64, ctypes.c_double,
-                                  ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+                steps.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_double, ctypes.c_double,
+                                  ctypes.c_int64, ctypes.c_int64, ctypes.c_int64, ctypes.c_double]
                 _loaded = (fn, f"native ({path.name}, from master/fmi/native/exchange.c)")
                 _steps_fn = steps
     return _loaded
@@ -209,6 +214,8 @@ class Exchange:
         self._fn = fn
         self._plan: list[tuple[int, FMUInstance, Sequence[str], Any]] = []
         self._python: list[tuple[Callable[..., Any], bool]] = []
+        self._tail: list[tuple[int, FMUInstance, Sequence[str], Any]] = []     # once after run_steps
+        self._python_tail: list[Callable[[], Any]] = []
         self._steppers: list[FMUInstance] = []
         self.run: Callable[[float, float], None] = self._not_built
         #: ``run_steps(t0, h, k, k_end, n, t1)``: :meth:`run` for steps k .. k_end − 1 of a segment
@@ -216,6 +223,7 @@ class Exchange:
         #: t1 − (t0 + j·h)): the algorithms' steps between two recorded rows (one C call natively)
         self.run_steps: Callable[[float, float, int, int, int, float], None] = self._not_built_steps
         self.c_call: Optional[tuple[Any, tuple[Any, ...], tuple[Any, ...]]] = None
+        self.c_steps: Optional[tuple[Any, int]] = None
 
     def _not_built(self, t: float, h: float) -> None:
         raise RuntimeError("Exchange.run before Exchange.build")
@@ -253,6 +261,14 @@ class Exchange:
         self._python.append((get_values, False))
         return buf
 
+    def after(self, fmu: FMUInstance, names: Sequence[str]) -> Any:
+        """fmi2GetReal of ``names`` of ``fmu`` into an array, as :meth:`take`, once after the last
+        step of each :meth:`run_steps` (not in :meth:`run`); returns that array."""
+        get_values, buf, vr = fmu._reader(names)
+        self._tail.append((_GET, fmu, list(names), (vr, buf)))
+        self._python_tail.append(get_values)
+        return buf
+
     def step(self, fmu: FMUInstance) -> None:
         """fmi2DoStep(t, h) of ``fmu``."""
         self._plan.append((_STEP, fmu, (), None))
@@ -266,7 +282,7 @@ class Exchange:
             raise RuntimeError("Exchange.build called twice")
         self.run = self._native_run() if self.native else self._python_run()
         if not self.native:
-            self.run_steps = self._python_steps(self.run)
+            self.run_steps = self._python_steps(self.run, tuple(self._python_tail))
         return self
 
     # ------------------------------------------------------------ the two paths
@@ -282,18 +298,24 @@ class Exchange:
         return run
 
     @staticmethod
-    def _python_steps(run: Callable[[float, float], None]) -> Callable[[float, float, int, int, int, float], None]:
+    def _python_steps(run: Callable[[float, float], None], tail: Sequence[Callable[[], Any]]
+                      ) -> Callable[[float, float, int, int, int, float], None]:
         def run_steps(t0: float, h: float, k: int, k_end: int, n: int, t1: float) -> None:
+            if k >= k_end:
+                return
             for j in range(k, k_end):
                 tj = t0 + j * h
                 run(tj, h if j < n - 1 else t1 - tj)
+            for get in tail:
+                get()
         return run_steps
 
     def _native_run(self) -> Callable[[float, float], None]:
-        ops = (_Op * len(self._plan))()
+        plan = self._plan + self._tail
+        ops = (_Op * len(plan))()
         st = monitor.active()
         keep: list[Any] = [ops, st]      # st: the record's mapping stays while C writes to it
-        for op, (kind, fmu, names, arrays) in zip(ops, self._plan):
+        for op, (kind, fmu, names, arrays) in zip(ops, plan):
             fast = fmu._fast
             op.kind, op.component = kind, fmu._c
             op.marked = int(st is not None and fmu._mon >= 0)     # as monitor.wrap: marked when registered
@@ -328,18 +350,21 @@ class Exchange:
 
         steps_fn = _steps_fn
         at = ctypes.c_int64(0)
-        keep.append(at)
-        at_p = ctypes.addressof(at)
+        ctx = _Steps(ops_p, count, len(self._tail), mon_p, stop_p, ctypes.addressof(at))
+        keep += [at, ctx]
+        ctx_p = ctypes.addressof(ctx)
+        #: the C call of run_steps, ``f(ctx, 0, t0, h, k, k_end, n, t1)`` (benchmarks/bench_attitude_step.py)
+        self.c_steps = (steps_fn, ctx_p)
 
         def run_steps(t0: float, h: float, k: int, k_end: int, n: int, t1: float, _keep: list[Any] = keep) -> None:
             if k >= k_end:
                 return
-            i = steps_fn(ops_p, 0, count, t0, h, k, k_end, n, t1, mon_p, stop_p, at_p)
+            i = steps_fn(ctx_p, 0, t0, h, k, k_end, n, t1)
             while i >= 0:                  # as run: raises, or resumes after the operation
-                j = at.value
+                j = min(at.value, k_end - 1)          # k_end: an operation of the tail
                 tj = t0 + j * h
-                i = steps_fn(ops_p, stopped(i, stop[0], stop[1], tj, h if j < n - 1 else t1 - tj), count,
-                             t0, h, j, k_end, n, t1, mon_p, stop_p, at_p)
+                i = steps_fn(ctx_p, stopped(i, stop[0], stop[1], tj, h if j < n - 1 else t1 - tj),
+                             t0, h, at.value, k_end, n, t1)
             j = k_end - 1
             tj = t0 + j * h
             t_end = tj + (h if j < n - 1 else t1 - tj)
@@ -351,10 +376,11 @@ class Exchange:
     def _stopped(self, i: int, why: int, status: int, t: float, h: float) -> int:
         """Raise the error the Python path raises for operation ``i``; or, when its outputs'
         sum only overflowed, the index to resume from."""
-        for kind, fmu, _, _ in self._plan[:i]:
+        plan = self._plan + self._tail
+        for kind, fmu, _, _ in plan[:i]:
             if kind == _STEP:
                 fmu.time = t + h
-        kind, fmu, names, arrays = self._plan[i]
+        kind, fmu, names, arrays = plan[i]
         if kind == _STEP:
             raise fmu._error(f"fmi2DoStep(t={t:.6g} s, h={h:.6g} s)", status)
         if kind == _SET:

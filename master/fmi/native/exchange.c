@@ -122,26 +122,43 @@ int orbatt_exchange_run(const orbatt_op *ops, int start, int count, double t, do
     return -1;
 }
 
+typedef struct {                    /* what orbatt_exchange_steps needs besides the times */
+    const orbatt_op *ops;
+    int32_t count;                  /* operations of one step: ops[0 .. count-1] */
+    int32_t tail;                   /* then, once after the last step: ops[count .. count+tail-1] */
+    orbatt_monitor *mon;
+    int *stop;
+    int64_t *at;                    /* the step whose operation stopped the run (k_end: the tail) */
+} orbatt_steps;
+
 /*
  * Run ops[start .. count-1] and then the whole sequence for each later step, for steps k ..
  * k_end-1 of a segment of n steps from t0 to t1: step j from tj = t0 + j*h, of h, or of t1 - tj
- * for the last (j = n - 1). Returns -1 when all ran, else as orbatt_exchange_run, with at[0]
- * the step whose operation stopped (the caller resumes with start = the next operation, k = at[0]).
+ * for the last (j = n - 1); then the tail once (from `start` when the steps are done and
+ * start > count: resuming in it). Returns -1 when all ran, else as orbatt_exchange_run, with at[0]
+ * the step whose operation stopped (k_end: a tail operation); the caller resumes with start = the
+ * next operation and k = at[0].
  */
 __attribute__((visibility("default")))
-int orbatt_exchange_steps(const orbatt_op *ops, int start, int count, double t0, double h,
-                          int64_t k, int64_t k_end, int64_t n, double t1,
-                          orbatt_monitor *mon, int *stop, int64_t *at)
+int orbatt_exchange_steps(const orbatt_steps *c, int start, double t0, double h,
+                          int64_t k, int64_t k_end, int64_t n, double t1)
 {
+    double tk = t0, hk = h;
     for (; k < k_end; k++) {
-        double tk = t0 + (double)k * h;
-        double hk = k < n - 1 ? h : t1 - tk;
-        int i = orbatt_exchange_run(ops, start, count, tk, hk, mon, stop);
+        tk = t0 + (double)k * h;
+        hk = k < n - 1 ? h : t1 - tk;
+        int i = orbatt_exchange_run(c->ops, start, c->count, tk, hk, c->mon, c->stop);
         if (i >= 0) {
-            at[0] = k;
+            c->at[0] = k;
             return i;
         }
         start = 0;
+    }
+    int i = orbatt_exchange_run(c->ops, start > c->count ? start : c->count, c->count + c->tail, tk, hk,
+                                c->mon, c->stop);
+    if (i >= 0) {
+        c->at[0] = k_end;
+        return i;
     }
     return -1;
 }
