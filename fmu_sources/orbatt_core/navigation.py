@@ -85,7 +85,8 @@ _TWOPI = 2.0 * math.pi
 
 def _pairs(rng: random.Random, n: int) -> list[float]:
     """random.gauss's Box–Muller pairs written out (see :func:`gauss_pairs`)."""
-    u, out = rng.random, []
+    u = rng.random
+    out: list[float] = []
     append = out.append
     for _ in range(n):
         x2pi = u() * _TWOPI
