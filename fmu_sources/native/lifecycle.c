@@ -81,8 +81,17 @@
  * object), the call is served here on the slave's own list of values `v`, doing what the
  * method would do: a write stores the floats and sets _dirty and _failed as set_real does;
  * a read takes the values while get_real would compute nothing first; a stateless
- * (feedthrough) slave's fmi2DoStep sets _lazy_stale and _dirty when no error is pending.
- * Anything else (an error to report included) calls the method. When the slave
+ * (feedthrough) slave's fmi2DoStep sets _lazy_stale and _dirty when no error is pending (and a
+ * ClockedSlave's, its kernel's time t to t + h). Where a PortSlave has a kernel (its KERNEL, a
+ * small object with __slots__; _kernel, asked once per object, says how), the library calls the
+ * model's function itself: a stateful model's kernel.step(t, h, x) serves fmi2DoStep, a
+ * feedthrough model's kernel.outputs(x) computes the outputs read after new inputs; x holds the
+ * slave's input values by name (a 3-tuple per vector), the result is stored into `v` as the
+ * slave's put_kernel_outputs would, and every output is checked finite as its _check_outputs
+ * does. The slave's flags _in_init, _ready and _init_failed are read after fmi2Instantiate,
+ * fmi2Reset, fmi2EnterInitializationMode and fmi2ExitInitializationMode, the only calls that
+ * change them (where its _init_flags says so). Anything else (an error to report, a kernel's
+ * answer of another shape) calls the method, which does the same again and reports it. When the slave
  * logged, an empty forwarded call lets pythonfmu pass the messages to the host's logger as
  * always. fmi2Reset takes the new slave object pythonfmu creates; fmi2GetRealStatus
  * (fmi2LastSuccessfulTime) answers for the fast fmi2DoStep. Every other function, and every
@@ -832,6 +841,10 @@ typedef struct {
     int direct_step;                    /* the slave's _direct_step(): fmi2DoStep served here (2: and
                                          * the time of its kernel, `clock`, set to t + h) */
     PyObject *clock, *s_t;              /* a ClockedSlave's kernel, and "t" */
+    /* the slave's _in_init, _ready and _init_failed, read after fmi2Instantiate, fmi2Reset and the
+     * two calls that change them, fmi2EnterInitializationMode and fmi2ExitInitializationMode, when
+     * its _init_flags() says those are the only ones (mirrored); else read when needed */
+    int mirrored, in_init, ready, init_failed;
     /* the slave's kernel (its _kernel(), asked once per object): 0 none; 1 its step_kernel serves
      * fmi2DoStep; 2 its output_kernel computes outputs read after new inputs */
     int kernel_kind;
@@ -883,6 +896,7 @@ static void drop_slave(orbatt_component *oc)
     Py_CLEAR(oc->m_kernel_store);
     oc->direct_step = 0;
     oc->kernel_kind = 0;
+    oc->mirrored = 0;
     for (int k = 0; k < oc->nkeys; k++)
         oc->keys[k].direct = -1;        /* asked again of the next slave object */
 }
@@ -953,6 +967,26 @@ static void claim_kernel(orbatt_component *oc)
     py.PyErr_Clear();
 }
 
+/* Read the slave's init flags into the mirror (under the GIL); unreadable: not mirrored. */
+static void read_init_flags(orbatt_component *oc)
+{
+    PyObject *a = py.PyObject_GetAttr(oc->slave, oc->s_in_init);
+    PyObject *b = a ? py.PyObject_GetAttr(oc->slave, oc->s_ready) : NULL;
+    PyObject *c = b ? py.PyObject_GetAttr(oc->slave, oc->s_init_failed) : NULL;
+    int x = a ? py.PyObject_IsTrue(a) : -1, y = b ? py.PyObject_IsTrue(b) : -1, z = c ? py.PyObject_IsTrue(c) : -1;
+    Py_XDECREF(a);
+    Py_XDECREF(b);
+    Py_XDECREF(c);
+    if (x < 0 || y < 0 || z < 0) {
+        py.PyErr_Clear();
+        oc->mirrored = 0;
+        return;
+    }
+    oc->in_init = x;
+    oc->ready = y;
+    oc->init_failed = z;
+}
+
 static void claim_slave(orbatt_component *oc)
 {
     PyObject *mod = py.PyImport_ImportModule("orbatt_fmi.slave");
@@ -1005,6 +1039,12 @@ static void claim_slave(orbatt_component *oc)
         }
         py.PyErr_Clear();
         claim_kernel(oc);
+        PyObject *flags = py.PyObject_CallMethod(slave, "_init_flags", NULL);
+        oc->mirrored = flags ? py.PyObject_IsTrue(flags) == 1 : 0;
+        Py_XDECREF(flags);
+        py.PyErr_Clear();
+        if (oc->mirrored)
+            read_init_flags(oc);
     } else {
         Py_XDECREF(values);
         Py_XDECREF(m_direct);
@@ -1282,6 +1322,22 @@ static fmi2Status kernel_verdict(orbatt_component *oc, PyObject *res)
     return ok ? fmi2OK : fmi2Discard;
 }
 
+/* 1 when the slave's _init_failed or _failed is set (do_step would fail), 0 when not, 1 when unreadable. */
+static int error_pending(orbatt_component *oc)
+{
+    PyObject *f1 = oc->mirrored ? NULL : py.PyObject_GetAttr(oc->slave, oc->s_init_failed);
+    if (!oc->mirrored && !f1)
+        return 1;
+    int failed = oc->mirrored ? oc->init_failed : py.PyObject_IsTrue(f1);
+    Py_XDECREF(f1);
+    if (failed)
+        return 1;
+    PyObject *f2 = py.PyObject_GetAttr(oc->slave, oc->s_failed);
+    failed = f2 ? py.PyObject_IsTrue(f2) : 1;
+    Py_XDECREF(f2);
+    return failed != 0;
+}
+
 /* fmi2DoStep by the step kernel (kind 1), no error pending: what the slave's do_step does. */
 static fmi2Status kernel_step(orbatt_component *oc, fmi2Real t, fmi2Real h)
 {
@@ -1333,11 +1389,16 @@ static fmi2Status kernel_step(orbatt_component *oc, fmi2Real t, fmi2Real h)
  * (what _refresh does when all are finite); 0 not (nothing changed: get_real decides). */
 static int kernel_outputs(orbatt_component *oc)
 {
-    PyObject *ready = py.PyObject_GetAttr(oc->slave, oc->s_ready);
-    PyObject *in_init = ready ? py.PyObject_GetAttr(oc->slave, oc->s_in_init) : NULL;
-    int go = ready && in_init && py.PyObject_IsTrue(ready) == 1 && py.PyObject_IsTrue(in_init) == 0;
-    Py_XDECREF(ready);
-    Py_XDECREF(in_init);
+    int go;
+    if (oc->mirrored) {
+        go = oc->ready && !oc->in_init;
+    } else {
+        PyObject *ready = py.PyObject_GetAttr(oc->slave, oc->s_ready);
+        PyObject *in_init = ready ? py.PyObject_GetAttr(oc->slave, oc->s_in_init) : NULL;
+        go = ready && in_init && py.PyObject_IsTrue(ready) == 1 && py.PyObject_IsTrue(in_init) == 0;
+        Py_XDECREF(ready);
+        Py_XDECREF(in_init);
+    }
     PyObject *x = go ? kernel_inputs(oc) : NULL;
     PyObject *res = x ? py.PyObject_CallFunctionObjArgs(oc->kernel, x, NULL) : NULL;
     Py_XDECREF(x);
@@ -1360,9 +1421,14 @@ static fmi2Status fast_get_real(orbatt_component *oc, const fmi2ValueReference v
     PyObject *key = vr_key_direct(oc, vr, n, &direct);
     if (key && direct) {
         /* outputs up to date (get_real would compute nothing first): what it returns, read here */
-        PyObject *dirty = py.PyObject_GetAttr(oc->slave, direct == 1 ? oc->s_dirty : oc->s_in_init);
-        int is_dirty = dirty ? py.PyObject_IsTrue(dirty) : -1;
-        Py_XDECREF(dirty);
+        int is_dirty;
+        if (direct == 2 && oc->mirrored) {
+            is_dirty = oc->in_init;
+        } else {
+            PyObject *dirty = py.PyObject_GetAttr(oc->slave, direct == 1 ? oc->s_dirty : oc->s_in_init);
+            is_dirty = dirty ? py.PyObject_IsTrue(dirty) : -1;
+            Py_XDECREF(dirty);
+        }
         if (is_dirty == 1 && direct == 1 && oc->kernel_kind == 2 && kernel_outputs(oc))
             is_dirty = 0;               /* computed here: read as below */
         if (is_dirty == 0) {
@@ -1443,11 +1509,7 @@ static fmi2Status fast_do_step(orbatt_component *oc, fmi2Real t, fmi2Real h)
     PyGILState_STATE g = py.PyGILState_Ensure();
     if (oc->kernel_kind == 1) {
         /* what do_step does for a stateful slave with a step kernel */
-        PyObject *f1 = py.PyObject_GetAttr(oc->slave, oc->s_init_failed);
-        PyObject *f2 = f1 ? py.PyObject_GetAttr(oc->slave, oc->s_failed) : NULL;
-        int pending = f1 && f2 ? (py.PyObject_IsTrue(f1) || py.PyObject_IsTrue(f2)) : 1;
-        Py_XDECREF(f1);
-        Py_XDECREF(f2);
+        int pending = error_pending(oc);
         if (!pending && !py.PyErr_Occurred()) {
             st = kernel_step(oc, t, h);
             if (st != fmi2Error) {      /* as below: an exception logged leaves it */
@@ -1464,11 +1526,7 @@ static fmi2Status fast_do_step(orbatt_component *oc, fmi2Real t, fmi2Real h)
     }
     if (oc->direct_step) {
         /* what do_step does for a stateless slave when no error is pending */
-        PyObject *f1 = py.PyObject_GetAttr(oc->slave, oc->s_init_failed);
-        PyObject *f2 = f1 ? py.PyObject_GetAttr(oc->slave, oc->s_failed) : NULL;
-        int pending = f1 && f2 ? (py.PyObject_IsTrue(f1) || py.PyObject_IsTrue(f2)) : 1;
-        Py_XDECREF(f1);
-        Py_XDECREF(f2);
+        int pending = error_pending(oc);
         if (!pending && !py.PyErr_Occurred()) {
             st = fmi2OK;
             PyObject *t1 = oc->direct_step == 2 ? py.PyFloat_FromDouble(t + h) : NULL;
@@ -1645,8 +1703,6 @@ FORWARD(fmi2SetDebugLogging, (fmi2Component c, fmi2Boolean on, size_t n, const f
 FORWARD(fmi2SetupExperiment, (fmi2Component c, fmi2Boolean tol_on, fmi2Real tol, fmi2Real t0,
                               fmi2Boolean stop_on, fmi2Real t1),
         (INNER(c), tol_on, tol, t0, stop_on, t1))
-FORWARD(fmi2EnterInitializationMode, (fmi2Component c), (INNER(c)))
-FORWARD(fmi2ExitInitializationMode, (fmi2Component c), (INNER(c)))
 FORWARD(fmi2Terminate, (fmi2Component c), (INNER(c)))
 FORWARD(fmi2GetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n,
                          fmi2Integer v[]), (INNER(c), vr, n, v))
@@ -1687,6 +1743,27 @@ FORWARD(fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Bool
         (INNER(c), k, v))
 FORWARD(fmi2GetStringStatus, (fmi2Component c, const fmi2StatusKind k, fmi2String *v),
         (INNER(c), k, v))
+
+/* The two calls that change the slave's init flags: forwarded, then the flags read again. */
+static fmi2Status after_init_call(orbatt_component *oc, fmi2Status st)
+{
+    if (oc->slave && oc->mirrored) {
+        PyGILState_STATE g = py.PyGILState_Ensure();
+        read_init_flags(oc);
+        py.PyGILState_Release(g);
+    }
+    return st;
+}
+
+FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    return is_loaded() ? after_init_call(c, p_fmi2EnterInitializationMode(INNER(c))) : fmi2Error;
+}
+
+FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    return is_loaded() ? after_init_call(c, p_fmi2ExitInitializationMode(INNER(c))) : fmi2Error;
+}
 
 FMI2_Export fmi2Status fmi2Reset(fmi2Component c)
 {

@@ -486,6 +486,15 @@ class PortSlave(Fmi2Slave):
             return (1, k.step, ins, outs, self._output_list)
         return None
 
+    def _init_flags(self):
+        """True when ``_in_init``, ``_ready`` and ``_init_failed`` change only in
+        :meth:`enter_initialization_mode` and :meth:`exit_initialization_mode` (the class overrides
+        neither): the FMU's life-cycle library then reads them after those calls only
+        (fmu_sources/native/lifecycle.c asks once per slave object)."""
+        cls = type(self)
+        return (cls.enter_initialization_mode is PortSlave.enter_initialization_mode
+                and cls.exit_initialization_mode is PortSlave.exit_initialization_mode)
+
     def _kernel_store(self, values):
         """Store a step kernel's result that is not one tuple of 3 per vector and one number per
         scalar (fmu_sources/native/lifecycle.c): what :meth:`advance` does with it."""

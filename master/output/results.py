@@ -312,9 +312,8 @@ class Recorder:
         if self.has_attitude:
             if attitude is None:
                 raise TypeError("Recorder.row: this recorder has attitude columns, and no attitude was given")
-            vals += [f"{x:.10g}" for x in attitude.sigma] + [f"{x:.10g}" for x in attitude.omega]
-            vals += [f"{x:.8g}" for x in attitude.wheel_torque]
-            vals += [f"{x:.8g}" for x in attitude.h_wheel]
+            # σ, ω (10 digits), wheel torque, h_wheel (8): the cells f"{x:.10g}" / f"{x:.8g}" would give, in one call
+            vals.append(_ATTITUDE_CELLS % (*attitude.sigma, *attitude.omega, *attitude.wheel_torque, *attitude.h_wheel))
             vals.append(_deg_cell(attitude_error))
         if self.has_orbits and self.has_attitude:
             vals.append(_deg_cell(pointing_error))
@@ -332,7 +331,8 @@ class Recorder:
             vals += [f"{x * _ARCSEC_PER_RAD:.6g}" for x in knowledge_error(est[0], attitude.sigma)]
             vals += [f"{e - x:.6g}" for e, x in zip(est[1], attitude.omega)]
         try:
-            self._w.writerow(vals)
+            # the line csv.writer would write (no cell is quoted: numbers and empty cells only)
+            self._f.write(",".join(vals) + "\r\n")
         except OSError as exc:
             self._write_failed("results.csv", exc)
         self.rows += 1
@@ -433,6 +433,10 @@ class Recorder:
 
 
 _ARCSEC_PER_RAD = 180.0 * 3600.0 / math.pi
+
+
+#: the attitude cells of a row: σ, ω with 10 significant digits, the wheel torque and h_wheel with 8
+_ATTITUDE_CELLS = ",".join(["%.10g"] * 6 + ["%.8g"] * 6)
 
 
 def _deg_cell(angle_rad: Optional[float]) -> str:
