@@ -1338,6 +1338,20 @@ static int error_pending(orbatt_component *oc)
     return failed != 0;
 }
 
+/* The pending Python exception of a step kernel (or of storing its result) to the slave's
+ * _kernel_error, as do_step's except clause: its status. */
+static fmi2Status kernel_raised(orbatt_component *oc)
+{
+    PyObject *type, *value, *tb;
+    py.PyErr_Fetch(&type, &value, &tb);
+    py.PyErr_NormalizeException(&type, &value, &tb);
+    PyObject *verdict = value ? py.PyObject_CallFunctionObjArgs(oc->m_kernel_error, value, NULL) : NULL;
+    Py_XDECREF(type);
+    Py_XDECREF(value);
+    Py_XDECREF(tb);
+    return kernel_verdict(oc, verdict);
+}
+
 /* fmi2DoStep by the step kernel (kind 1), no error pending: what the slave's do_step does. */
 static fmi2Status kernel_step(orbatt_component *oc, fmi2Real t, fmi2Real h)
 {
@@ -1347,16 +1361,8 @@ static fmi2Status kernel_step(orbatt_component *oc, fmi2Real t, fmi2Real h)
     Py_XDECREF(x);
     Py_XDECREF(pt);
     Py_XDECREF(ph);
-    if (!res) {                         /* the kernel raised: do_step's except clause */
-        PyObject *type, *value, *tb;
-        py.PyErr_Fetch(&type, &value, &tb);
-        py.PyErr_NormalizeException(&type, &value, &tb);
-        PyObject *verdict = value ? py.PyObject_CallFunctionObjArgs(oc->m_kernel_error, value, NULL) : NULL;
-        Py_XDECREF(type);
-        Py_XDECREF(value);
-        Py_XDECREF(tb);
-        return kernel_verdict(oc, verdict);
-    }
+    if (!res)                           /* the kernel raised: do_step's except clause */
+        return kernel_raised(oc);
     double d[KERNEL_VRS];
     if (!(result_fits(oc, res, d, 0) && store_result(oc, res, d))) {
         /* not one tuple of 3 per vector and one number per scalar: put_kernel_outputs decides */
@@ -1364,14 +1370,7 @@ static fmi2Status kernel_step(orbatt_component *oc, fmi2Real t, fmi2Real h)
         PyObject *stored = py.PyObject_CallFunctionObjArgs(oc->m_kernel_store, res, NULL);
         if (!stored) {
             Py_DECREF(res);
-            PyObject *type, *value, *tb;
-            py.PyErr_Fetch(&type, &value, &tb);
-            py.PyErr_NormalizeException(&type, &value, &tb);
-            PyObject *verdict = value ? py.PyObject_CallFunctionObjArgs(oc->m_kernel_error, value, NULL) : NULL;
-            Py_XDECREF(type);
-            Py_XDECREF(value);
-            Py_XDECREF(tb);
-            return kernel_verdict(oc, verdict);
+            return kernel_raised(oc);
         }
         Py_DECREF(stored);
     }
