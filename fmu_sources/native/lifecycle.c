@@ -190,6 +190,8 @@ typedef int PyGILState_STATE;           /* an enum in Python.h: int-sized */
     X(void, Py_IncRef, (PyObject *)) \
     X(void, PyErr_Clear, (void)) \
     X(PyObject *, PyErr_Occurred, (void)) \
+    X(int, PyErr_ExceptionMatches, (PyObject *)) \
+    X(PyObject *, PyObject_Type, (PyObject *)) \
     X(void, PyErr_Fetch, (PyObject **, PyObject **, PyObject **)) \
     X(void, PyErr_NormalizeException, (PyObject **, PyObject **, PyObject **)) \
     X(PyObject *, PyUnicode_InternFromString, (const char *)) \
@@ -216,6 +218,8 @@ static struct {
     PyObject *none;                      /* Py_None (the data symbol _Py_NoneStruct) */
     PyObject *true_;                     /* Py_True (the data symbol _Py_TrueStruct) */
     PyObject *false_;                    /* Py_False (the data symbol _Py_FalseStruct) */
+    PyObject **exception;                /* &PyExc_Exception (set when Python is initialised) */
+    PyObject *tuple_type, *float_type;   /* tuple and float (taken at the first fast_setup) */
     void (*set_home)(const wchar_t *);   /* Py_SetPythonHome: 3.10 to 3.15, NULL after */
 } py;
 static int have_fast_api;                /* every function of PY_API resolved */
@@ -241,6 +245,9 @@ static const char *resolve_python_api(void *scope)
     py.false_ = dlsym(scope, "_Py_FalseStruct");
     if (!py.false_ && !missing)
         missing = "_Py_FalseStruct";
+    py.exception = dlsym(scope, "PyExc_Exception");
+    if (!py.exception && !missing)
+        missing = "PyExc_Exception";
     *(void **)&py.set_home = dlsym(scope, "Py_SetPythonHome");
     have_fast_api = missing == NULL;
     return missing;
@@ -1069,6 +1076,13 @@ static void fast_setup(orbatt_component *oc, fmi2String name, const fmi2Callback
     oc->s_lazy_stale = py.PyUnicode_InternFromString("_lazy_stale");
     oc->s_ready = py.PyUnicode_InternFromString("_ready");
     oc->s_t = py.PyUnicode_InternFromString("t");
+    if (!py.tuple_type) {               /* the exact types a kernel's result is stored as is */
+        PyObject *e = py.PyTuple_New(0), *f = py.PyFloat_FromDouble(0.0);
+        py.tuple_type = e ? py.PyObject_Type(e) : NULL;
+        py.float_type = f ? py.PyObject_Type(f) : NULL;
+        Py_XDECREF(e);
+        Py_XDECREF(f);
+    }
     if (oc->s_t && oc->s_get && oc->s_set && oc->s_step && oc->s_dirty && oc->s_failed && oc->s_direct
         && oc->s_values && oc->s_in_init && oc->s_init_failed && oc->s_lazy_stale && oc->s_ready && oc->name)
         claim_slave(oc);
@@ -1163,9 +1177,19 @@ static PyObject *vr_key(orbatt_component *oc, const fmi2ValueReference vr[], siz
 /* Log `text` as an error of this instance; returns fmi2Error. */
 static fmi2Status fast_log_error(orbatt_component *oc, const char *function, const char *text)
 {
+    /* the message formatted here, every % doubled: a host that prints the format string as it is
+     * (fmpy's logger gets no arguments) shows the same text as one that formats it */
+    char line[2048], msg[4096];
+    snprintf(line, sizeof line, "%s: Python exception in the slave: %s", function, text);
+    size_t j = 0;
+    for (const char *c = line; *c && j + 2 < sizeof msg; c++) {
+        if (*c == '%')
+            msg[j++] = '%';
+        msg[j++] = *c;
+    }
+    msg[j] = '\0';
     if (oc->cb.logger)
-        oc->cb.logger(oc->cb.componentEnvironment, oc->name, fmi2Error, "logStatusError",
-                      "%s: Python exception in the slave: %s", function, text);
+        oc->cb.logger(oc->cb.componentEnvironment, oc->name, fmi2Error, "logStatusError", msg);
     return fmi2Error;
 }
 
@@ -1212,6 +1236,10 @@ static PyObject *kernel_inputs(orbatt_component *oc)
     for (Py_ssize_t g = 0; x && g < oc->k_nin; g++) {
         int m = oc->k_in_size[g];
         PyObject *entry = m == 3 ? py.PyTuple_New(3) : NULL;
+        if (m == 3 && !entry) {
+            Py_CLEAR(x);
+            break;
+        }
         for (int i = 0; i < m; i++) {
             PyObject *item = py.PyList_GetItem(oc->values, ref[i]);
             if (!item) {
@@ -1237,8 +1265,17 @@ static PyObject *kernel_inputs(orbatt_component *oc)
     return x;
 }
 
+/* 1 when the type of `o` is `type` (not a subclass). */
+static int is_exactly(PyObject *o, PyObject *type)
+{
+    PyObject *t = o && type ? py.PyObject_Type(o) : NULL;
+    int same = t && t == type;
+    Py_XDECREF(t);
+    return same;
+}
+
 /* 1 when the kernel's result `res` has the shape of its outputs: a tuple of one entry per group, a
- * tuple of 3 for a vector, an object with a float value (stored into `d`) for a scalar; 0 when not
+ * tuple of 3 floats for a vector, an object with a float value (stored into `d`) for a scalar; 0 when not
  * (no Python error left). With `finite`, also 0 when a value is not finite. */
 static int result_fits(orbatt_component *oc, PyObject *res, double d[], int finite)
 {
@@ -1250,12 +1287,17 @@ static int result_fits(orbatt_component *oc, PyObject *res, double d[], int fini
     for (Py_ssize_t g = 0; g < oc->k_nout; g++) {
         PyObject *entry = py.PyTuple_GetItem(res, g);
         if (oc->k_out_size[g] == 3) {
-            if (py.PyTuple_Size(entry) != 3) {
+            /* stored as is, as put stores an exact tuple (of exact floats: what its check sums) */
+            if (!is_exactly(entry, py.tuple_type) || py.PyTuple_Size(entry) != 3) {
                 py.PyErr_Clear();
                 return 0;
             }
-            for (Py_ssize_t i = 0; i < 3; i++)
-                d[j++] = py.PyFloat_AsDouble(py.PyTuple_GetItem(entry, i));
+            for (Py_ssize_t i = 0; i < 3; i++) {
+                PyObject *item = py.PyTuple_GetItem(entry, i);
+                if (!is_exactly(item, py.float_type))
+                    return 0;
+                d[j++] = py.PyFloat_AsDouble(item);
+            }
         } else {
             d[j++] = py.PyFloat_AsDouble(entry);
         }
@@ -1385,7 +1427,8 @@ static fmi2Status kernel_step(orbatt_component *oc, fmi2Real t, fmi2Real h)
 }
 
 /* Outputs by the output kernel (kind 2) after new inputs: 1 computed, stored and _dirty cleared
- * (what _refresh does when all are finite); 0 not (nothing changed: get_real decides). */
+ * (what _refresh does when all are finite); 0 not (nothing changed: get_real decides); -1 the kernel
+ * raised what is not an Exception, left pending (get_real would not catch it either). */
 static int kernel_outputs(orbatt_component *oc)
 {
     int go;
@@ -1401,6 +1444,8 @@ static int kernel_outputs(orbatt_component *oc)
     PyObject *x = go ? kernel_inputs(oc) : NULL;
     PyObject *res = x ? py.PyObject_CallFunctionObjArgs(oc->kernel, x, NULL) : NULL;
     Py_XDECREF(x);
+    if (!res && py.PyErr_Occurred() && !py.PyErr_ExceptionMatches(*py.exception))
+        return -1;                      /* not an Exception (KeyboardInterrupt...): as get_real, it goes on */
     int done = 0;
     double d[KERNEL_VRS];
     /* stored, _dirty is cleared; were that to fail, get_real would compute the outputs again */
@@ -1428,8 +1473,16 @@ static fmi2Status fast_get_real(orbatt_component *oc, const fmi2ValueReference v
             is_dirty = dirty ? py.PyObject_IsTrue(dirty) : -1;
             Py_XDECREF(dirty);
         }
-        if (is_dirty == 1 && direct == 1 && oc->kernel_kind == 2 && kernel_outputs(oc))
-            is_dirty = 0;               /* computed here: read as below */
+        if (is_dirty == 1 && direct == 1 && oc->kernel_kind == 2) {
+            int done = kernel_outputs(oc);
+            if (done < 0) {
+                st = fast_error(oc, "fmi2GetReal");
+                py.PyGILState_Release(g);
+                return st;
+            }
+            if (done)
+                is_dirty = 0;           /* computed here: read as below */
+        }
         if (is_dirty == 0) {
             for (size_t i = 0; i < n; i++)
                 v[i] = py.PyFloat_AsDouble(py.PyList_GetItem(oc->values, (Py_ssize_t)vr[i]));

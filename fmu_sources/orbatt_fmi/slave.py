@@ -459,8 +459,12 @@ class PortSlave(Fmi2Slave):
         ``(kind, function, input_refs, output_refs, all_output_refs)``, the refs of inputs and
         outputs per name (a vector's three consecutive ones, or one).
 
-        * kind 1, ``kernel.step`` of a stateful slave that overrides neither :meth:`do_step`
-          nor :meth:`_check_outputs`: fmi2DoStep, when no error is pending (``_init_failed``,
+        Either kind needs a slave that overrides none of :meth:`_check_outputs`, :meth:`put`,
+        :meth:`put_kernel_outputs` and :meth:`kernel_inputs` (and whose :meth:`advance` or
+        :meth:`compute` is the kernel's, as :attr:`KERNEL` says: that cannot be checked).
+
+        * kind 1, ``kernel.step`` of a stateful slave that does not override :meth:`do_step`:
+          fmi2DoStep, when no error is pending (``_init_failed``,
           ``_failed``), calls ``step(t, h, x)`` with ``x`` the inputs, stores the result as
           :meth:`put_kernel_outputs` does (calls it when the result is not one tuple of 3 per
           vector and one number per scalar), sets ``_lazy_stale`` and checks that every output
@@ -478,11 +482,12 @@ class PortSlave(Fmi2Slave):
         if k is None or not outs or not all(len(g) == 1 or g == (g[0], g[0] + 1, g[0] + 2) for g in outs):
             return None
         every = sorted(i for g in outs for i in g)
-        if (self.FEEDTHROUGH and hasattr(k, "outputs") and cls.get_real is PortSlave.get_real
+        base = all(getattr(cls, m) is getattr(PortSlave, m)
+                   for m in ("_check_outputs", "put", "put_kernel_outputs", "kernel_inputs"))
+        if (base and self.FEEDTHROUGH and hasattr(k, "outputs") and cls.get_real is PortSlave.get_real
                 and cls._refresh is PortSlave._refresh and every == sorted(self._output_vrs)):
             return (2, k.outputs, ins, outs, self._output_list)
-        if (not self.FEEDTHROUGH and hasattr(k, "step") and cls.do_step is PortSlave.do_step
-                and cls._check_outputs is PortSlave._check_outputs):
+        if base and not self.FEEDTHROUGH and hasattr(k, "step") and cls.do_step is PortSlave.do_step:
             return (1, k.step, ins, outs, self._output_list)
         return None
 

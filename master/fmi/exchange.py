@@ -362,6 +362,10 @@ class Exchange:
             i = steps_fn(ctx_p, 0, t0, h, k, k_end, n, t1)
             while i >= 0:                  # as run: raises, or resumes after the operation
                 j = min(at.value, k_end - 1)          # k_end: an operation of the tail
+                if j > k:                  # the FMUs stepped through step j − 1, as one call per step leaves them
+                    tp = t0 + (j - 1) * h
+                    for fmu in steppers:
+                        fmu.time = tp + h
                 tj = t0 + j * h
                 i = steps_fn(ctx_p, stopped(i, stop[0], stop[1], tj, h if j < n - 1 else t1 - tj),
                              t0, h, at.value, k_end, n, t1)

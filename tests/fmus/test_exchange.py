@@ -300,6 +300,32 @@ def test_native_and_python_paths_raise_the_same_error(fmu_paths, native_run, fau
         s_python.close()
 
 
+@pytest.mark.parametrize("fault", ["controller-nan-reference", "attitude-nan-torque"])
+def test_native_and_python_steps_raise_the_same_error(fmu_paths, fault):
+    """AttitudeLoop.steps (the steps between two rows in one call) stops at the same operation of
+    the same step with the same error, and leaves the FMUs' times where one call per step does."""
+    from master.errors import FMUError
+    sc, (s_native, s_python) = _attitude_systems(fmu_paths)
+    try:
+        loops = [s_native.attitude, _python_loop(s_python)]
+        errors = []
+        h = sc.run.attitude_step_s
+        for loop in loops:
+            loop.steps(0.0, h, 0, 3, 10, 10 * h)
+            if fault.startswith("controller"):
+                loop.set_reference((math.nan, 0.0, 0.0))
+            else:
+                loop.att.set("ext_torque[2]", math.nan)
+            with pytest.raises(FMUError) as exc:
+                loop.steps(0.0, h, 3, 8, 10, 10 * h)
+            errors.append((type(exc.value), str(exc.value), loop.att.time, loop.ctrl.time))
+        assert errors[0] == errors[1]
+        assert errors[0][2] == 1.5 and errors[0][3] == 1.5, errors[0]
+    finally:
+        s_native.close()
+        s_python.close()
+
+
 # ---------------------------------------------------------------- building and loading the library
 @pytest.fixture
 def fresh_library(monkeypatch, tmp_path):

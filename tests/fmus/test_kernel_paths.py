@@ -6,7 +6,7 @@ give what pythonfmu's path (the slave's ``do_step`` and ``get_real``) gives: the
 statuses and log lines. The probe's input ``mode`` picks the answer: 0 the output vector as a
 tuple (the normal case), 1 as a list (stored by ``put_kernel_outputs``), 2 with a value that is
 not finite, 3 an exception, 4 a vector of two values, 5 one entry too many, 6 a vector of three
-strings.
+strings, 7 a BaseException that is not an Exception, 8 a tuple subclass, 9 a tuple of ints.
 """
 import math
 import textwrap
@@ -18,7 +18,7 @@ from master.fmi.build import NATIVE_SOURCE, SOURCES, _compile_lifecycle, _ship_l
 
 pytestmark = pytest.mark.fmus
 
-PROBE = textwrap.dedent('''
+PROBE = ('''
     """Probe FMUs of the life-cycle library's kernel paths (tests/fmus/test_kernel_paths.py)."""
     from orbatt_core.interfaces import Port
     from orbatt_fmi import PortSlave
@@ -44,7 +44,21 @@ PROBE = textwrap.dedent('''
             return (y, 1.0)
         if mode == 6:
             return (("a", "b", "c"),)
+        if mode == 7:
+            raise Stop("probe: not an Exception")
+        if mode == 8:
+            return (Vector(y),)
+        if mode == 9:
+            return ((1, 2, 3),)
         return (y,)
+
+
+    class Stop(BaseException):
+        """What a host's signal handler may raise inside the model (KeyboardInterrupt is one)."""
+
+
+    class Vector(tuple):
+        """A tuple subclass: put stores it as floats, not as it is."""
 
 
     class ProbeKernel:
@@ -71,13 +85,17 @@ PROBE = textwrap.dedent('''
         def setup(self):
             self.kernel.gain = self.v[self.index["gain"]]
             self.kernel.s = 0.0
+{method}''')
 
+
+ADVANCE = """
         def advance(self, t, h):
             self.put_kernel_outputs(self.kernel.step(t, h, self.kernel_inputs()))
-
+"""
+COMPUTE = """
         def compute(self):
             self.put_kernel_outputs(self.kernel.outputs(self.kernel_inputs()))
-''')
+"""
 
 
 @pytest.fixture(scope="module")
@@ -94,7 +112,8 @@ def probes(tmp_path_factory):
         src = base / cls
         src.mkdir()
         script = src / f"{cls}.py"
-        script.write_text(PROBE.format(cls=cls, feedthrough=feedthrough))
+        method = COMPUTE if feedthrough else ADVANCE
+        script.write_text(textwrap.dedent(PROBE.format(cls=cls, feedthrough=feedthrough, method=method)))
         fmu = FmuBuilder.build_FMU(script, dest=base, project_files=[SOURCES / "orbatt_core", SOURCES / "orbatt_fmi"])
         _ship_lifecycle(fmu, cls, library, {PYTHON_RECORD: python_record()})
         d = base / f"{cls}_x"
@@ -146,7 +165,7 @@ def _drive(f, model, modes):
 
 # (ProbeStep, 6) is not compared: strings stored in a stateful model's outputs stay there, and
 # pythonfmu's own fmi2GetReal then returns with a Python error set (a SystemError in the host)
-@pytest.mark.parametrize("model, mode", [(m, k) for m in ("ProbeStep", "ProbeOutputs") for k in range(1, 7)
+@pytest.mark.parametrize("model, mode", [(m, k) for m in ("ProbeStep", "ProbeOutputs") for k in (1, 2, 3, 4, 5, 6, 8, 9)
                                          if (m, k) != ("ProbeStep", 6)])
 def test_every_kernel_answer_is_handled_as_pythonfmu_does(load_probe, monkeypatch, model, mode):
     modes = [0, 0, mode, 0, 0]
@@ -159,7 +178,7 @@ def test_every_kernel_answer_is_handled_as_pythonfmu_does(load_probe, monkeypatc
     (fast_rows, fast_lines), (slow_rows, slow_lines) = runs
     assert fast_rows == slow_rows and fast_lines == slow_lines, (fast_rows, slow_rows, fast_lines, slow_lines)
     statuses = [r[2] for r in fast_rows]
-    if mode == 1:                                   # a list: stored as a tuple would be
+    if mode in (1, 8, 9):                           # stored as put stores them (as floats)
         assert statuses == [0] * 5
     elif model == "ProbeStep":                      # the step discarded with one error line; the next steps go on
         assert statuses[:2] == [0, 0] and statuses[2] == 2
@@ -170,13 +189,49 @@ def test_every_kernel_answer_is_handled_as_pythonfmu_does(load_probe, monkeypatc
     assert all(math.isfinite(v) or mode == 2 for r in fast_rows for v in r[3])
 
 
-def test_the_probes_take_the_kernel_path(load_probe, monkeypatch):
-    """The probes are served by their kernels (their _kernel() is not None and the library claimed them)."""
+def _slave(model, name):
     import gc
+    return next(o for o in gc.get_objects() if type(o).__name__ == model and getattr(o, "instance_name", "") == name)
+
+
+def test_the_probes_take_the_kernel_path(load_probe, monkeypatch):
+    """The probes are served by their kernels: with their own advance and compute broken, they step and
+    compute all the same (the library calls the kernels), and the values are the kernels'."""
     for model in ("ProbeStep", "ProbeOutputs"):
         f = load_probe(model, f"{model}claim")
         f.init()
-        slave = next(o for o in gc.get_objects() if type(o).__name__ == model and getattr(o, "instance_name", "") == f.name)
+        slave = _slave(model, f.name)
         assert slave._kernel()[0] == (2 if model == "ProbeOutputs" else 1)
+
+        def broken(*args):
+            raise RuntimeError("the slave's own method was called")
+        slave.advance = slave.compute = broken
         f.set(u=2.0)
         assert np.allclose(f.get("y"), [4.0, 4.0, -2.0] if model == "ProbeOutputs" else [0.0, 0.0, 0.0])
+        f.fmu.doStep(0.0, 0.5)
+        assert np.allclose(f.get("y"), [4.0, 4.0, -2.0] if model == "ProbeOutputs" else [2.0, 0.5, 2.0])
+        assert not any("own method was called" in m for _, _, _, m in f.log)
+
+
+@pytest.mark.parametrize("model", ("ProbeStep", "ProbeOutputs"))
+def test_a_base_exception_in_a_kernel_is_an_error_not_swallowed(load_probe, model):
+    """A kernel that raises what is not an Exception (KeyboardInterrupt, the master's Terminated) makes
+    the call fail with fmi2Error and its text in the log, as the slave's own methods let it out (they
+    catch Exception only), and leaves no Python error set; the next call works. Through pythonfmu's
+    path the same exception would tear down pythonfmu's slave (orbatt_fmi.slave's _fail), so only the
+    life-cycle library's path is run."""
+    from fmpy.fmi1 import FMICallException
+    f = load_probe(model, f"{model}stop")
+    f.init()
+    f.set(u=1.0, mode=7.0)
+    n0 = len(f.log)
+    with pytest.raises(FMICallException) as exc:
+        if model == "ProbeOutputs":
+            f.get("y")
+        else:
+            f.fmu.doStep(0.0, 0.5)
+    assert exc.value.status == 3
+    assert any(s == 3 and "not an Exception" in m for _, s, _, m in f.log[n0:]), f.log[n0:]
+    f.set(u=1.0, mode=0.0)
+    f.fmu.doStep(0.5, 0.5)
+    assert np.all(np.isfinite(f.get("y")))
