@@ -361,10 +361,14 @@ def test_ctrl_c_keeps_finished_runs_and_resume_completes(tmp_path, how):
                  '[dispersions]\n"guidance.k_n" = { uniform = [0.04, 0.06] }\n')
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    # SIGINT back to its default in the child: a test run started in the background of a
+    # non-interactive shell (`(cmd &)`) has SIGINT ignored, the sweep inherits that, and Python then
+    # never raises KeyboardInterrupt (seen: exit 0 instead of 130 in such a run of .ci/run)
     proc = subprocess.Popen([sys.executable, "-m", "master.cli", "sweep", str(p), "--out", str(out),
                              "--workers", "1", "--no-plot", "--no-progress"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, env=env, cwd=tmp_path)
+                            start_new_session=True, env=env, cwd=tmp_path,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
