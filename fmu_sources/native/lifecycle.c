@@ -1555,6 +1555,22 @@ static fmi2Status fast_set_real(orbatt_component *oc, const fmi2ValueReference v
     return st;
 }
 
+/* The end of a fmi2DoStep that ran the slave's Python (under the GIL `g`, released here): its
+ * fmi2LastSuccessfulTime (t + h when fmi2OK, t when discarded; an exception logged leaves it),
+ * then the slave's log passed to the host. Returns st. */
+static fmi2Status step_done(orbatt_component *oc, PyGILState_STATE g, fmi2Status st, fmi2Real t, fmi2Real h)
+{
+    if (st != fmi2Error) {
+        oc->last_ok = st == fmi2OK ? t + h : t;
+        oc->have_last_ok = 1;
+    }
+    int pending = log_pending(oc);
+    py.PyGILState_Release(g);
+    if (pending)
+        drain_log(oc);
+    return st;
+}
+
 static fmi2Status fast_do_step(orbatt_component *oc, fmi2Real t, fmi2Real h)
 {
     fmi2Status st;
@@ -1562,18 +1578,8 @@ static fmi2Status fast_do_step(orbatt_component *oc, fmi2Real t, fmi2Real h)
     if (oc->kernel_kind == 1) {
         /* what do_step does for a stateful slave with a step kernel */
         int pending = error_pending(oc);
-        if (!pending && !py.PyErr_Occurred()) {
-            st = kernel_step(oc, t, h);
-            if (st != fmi2Error) {      /* as below: an exception logged leaves it */
-                oc->last_ok = st == fmi2OK ? t + h : t;
-                oc->have_last_ok = 1;
-            }
-            int logged = log_pending(oc);
-            py.PyGILState_Release(g);
-            if (logged)
-                drain_log(oc);
-            return st;
-        }
+        if (!pending && !py.PyErr_Occurred())
+            return step_done(oc, g, kernel_step(oc, t, h), t, h);
         py.PyErr_Clear();               /* an error to report: do_step logs it */
     }
     if (oc->direct_step) {
@@ -1600,25 +1606,12 @@ static fmi2Status fast_do_step(orbatt_component *oc, fmi2Real t, fmi2Real h)
     PyObject *res = pt && ph ? py.PyObject_CallFunctionObjArgs(oc->m_step, pt, ph, NULL) : NULL;
     Py_XDECREF(pt);
     Py_XDECREF(ph);
-    if (!res) {
-        st = fast_error(oc, "fmi2DoStep");
-    } else {
-        int ok = py.PyObject_IsTrue(res);
-        Py_DECREF(res);
-        if (ok < 0) {
-            st = fast_error(oc, "fmi2DoStep");
-        } else {
-            /* as pythonfmu (cppfmu's fmi2DoStep): False is fmi2Discard */
-            st = ok ? fmi2OK : fmi2Discard;
-            oc->last_ok = ok ? t + h : t;
-            oc->have_last_ok = 1;
-        }
-    }
-    int pending = log_pending(oc);
-    py.PyGILState_Release(g);
-    if (pending)
-        drain_log(oc);
-    return st;
+    if (!res)
+        return step_done(oc, g, fast_error(oc, "fmi2DoStep"), t, h);
+    int ok = py.PyObject_IsTrue(res);
+    Py_DECREF(res);
+    /* as pythonfmu (cppfmu's fmi2DoStep): False is fmi2Discard */
+    return step_done(oc, g, ok < 0 ? fast_error(oc, "fmi2DoStep") : ok ? fmi2OK : fmi2Discard, t, h);
 }
 
 /*

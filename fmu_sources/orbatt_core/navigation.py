@@ -85,14 +85,14 @@ _TWOPI = 2.0 * math.pi
 
 def _pairs(rng: random.Random, n: int) -> list[float]:
     """random.gauss's Box–Muller pairs written out (see :func:`gauss_pairs`)."""
-    u = rng.random
+    u, cos, sin, log, sqrt, twopi = rng.random, math.cos, math.sin, math.log, math.sqrt, _TWOPI
     out: list[float] = []
     append = out.append
     for _ in range(n):
-        x2pi = u() * _TWOPI
-        g2rad = math.sqrt(-2.0 * math.log(1.0 - u()))
-        append(0.0 + math.cos(x2pi) * g2rad * 1.0)
-        append(0.0 + math.sin(x2pi) * g2rad * 1.0)
+        x2pi = u() * twopi
+        g2rad = sqrt(-2.0 * log(1.0 - u()))
+        append(0.0 + cos(x2pi) * g2rad * 1.0)
+        append(0.0 + sin(x2pi) * g2rad * 1.0)
     return out
 
 

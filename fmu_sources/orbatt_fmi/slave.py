@@ -266,10 +266,8 @@ class PortSlave(Fmi2Slave):
 
     def _block(self, names):
         """slice(a, b) when the ports of ``names`` (in order) are a, a+1, …, b−1, else None."""
-        ix = []
-        for name in names:
-            ix += [self.index[name]] if name in self.index else [self.index[f"{name}[{n}]"] for n in (1, 2, 3)]
-        return slice(ix[0], ix[0] + len(ix)) if ix == list(range(ix[0], ix[0] + len(ix))) else None
+        ix = self._refs(names)
+        return slice(ix[0], ix[0] + len(ix)) if ix == tuple(range(ix[0], ix[0] + len(ix))) else None
 
     def _slot(self, name):
         """Where ``put`` writes ``name``: a slice for contiguous ``name[1..3]``, the index of a scalar, or the 3 indices."""

@@ -33,6 +33,7 @@ from orbatt_core.vec import norm
 from ..config.sections import ALGORITHMS as ALGORITHM_NAMES
 from ..config.sections import Scenario, end_time, target_period
 from ..errors import OrbattError
+from ..fmi.exchange import segment_step
 from .protocol import AttitudeLoop, Gate, Orbits, System, Vec3
 
 if TYPE_CHECKING:
@@ -54,7 +55,6 @@ def need(part: Optional[_T], what: str, algorithm: str) -> _T:
     return part
 
 
-
 def first_step_reaching(t0: float, h: float, n: int, k: int, threshold: float) -> int:
     """The first step j ≥ k of a segment of n steps of h [s] from t0 whose end t0 + j·h + h
     reaches ``threshold`` [s], the ends computed as the steps compute them; n − 1 (the last step,
@@ -66,7 +66,7 @@ def first_step_reaching(t0: float, h: float, n: int, k: int, threshold: float) -
     if k >= last:
         return last
 
-    def end(j: int) -> float:
+    def end(j: int) -> float:        # (t_j + h_j of segment_step, for a step before the last)
         return (t0 + j * h) + h
 
     j = min(max(k, math.ceil((threshold - t0) / h) - 1), last - 1)
@@ -75,6 +75,7 @@ def first_step_reaching(t0: float, h: float, n: int, k: int, threshold: float) -
     while j < last and end(j) < threshold:
         j += 1
     return j
+
 
 class Outcome:
     """What an algorithm measured while running (mission figures)."""
@@ -141,8 +142,8 @@ class _Base:
             # the steps up to the next one that ends at or after a row's time, in one call
             j = first_step_reaching(t0, h, n, k, self._rec_k * interval - 1e-9)
             att.steps(t0, h, k, j + 1, n, t1)
-            tk = t0 + j * h
-            t_after = tk + (h if j < n - 1 else t1 - tk)
+            tk, hk = segment_step(t0, h, j, n, t1)
+            t_after = tk + hk
             if t_after >= self._rec_k * interval - 1e-9:
                 while self._rec_k * interval <= t_after + 1e-9:
                     self._rec_k += 1
@@ -447,8 +448,8 @@ class AttitudeOnlyAlgorithm(_Base):
             # the steps up to the next recorded one (k + 1 a multiple of `every`, or the last): one call
             j = min(k + every - 1 - k % every, n - 1)
             att.steps(0.0, h, k, j + 1, n, self.t_end)
-            tj = j * h
-            t_after = tj + (h if j < n - 1 else self.t_end - tj)
+            tj, hj = segment_step(0.0, h, j, n, self.t_end)
+            t_after = tj + hj
             self.record_sync(system, t_after)
             yield t_after
             k = j + 1

@@ -42,6 +42,7 @@ from ..config.parameters import FMUParameters, fmu_parameters, mapped_note, unus
 from ..config.pinning import split_pin
 from ..config.scenario import DEFAULT_FMUS, INSTANCE_ROLES
 from ..errors import FMUError
+from ..fmi.exchange import segment_step
 from ..fmi.resolve import check_override_instances
 from .protocol import RV, GateOutput
 
@@ -423,8 +424,7 @@ class CoreAttitudeLoop:
     def steps(self, t0: float, h: float, k: int, k_end: int, n: int, t1: float) -> None:
         step = self.step
         for j in range(k, k_end):
-            tj = t0 + j * h
-            step(tj, h if j < n - 1 else t1 - tj)
+            step(*segment_step(t0, h, j, n, t1))
 
 
 class CoreGate:

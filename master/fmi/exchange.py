@@ -45,6 +45,14 @@ _GET, _SET, _STEP = 0, 1, 2                                 # exchange.c OP_*
 _STOP_STATUS, _STOP_LOGGED_ERROR, _STOP_NONFINITE = 1, 2, 3  # exchange.c STOP_*
 
 
+def segment_step(t0: float, h: float, j: int, n: int, t1: float) -> tuple[float, float]:
+    """(t_j, h_j) [s] of step j of a segment of n steps of h from t0 to t1: t0 + j·h, and h but for
+    the last step (j = n − 1), t1 − t_j. The one place the master computes them (exchange.c's
+    orbatt_exchange_steps computes the same, operation for operation)."""
+    tj = t0 + j * h
+    return tj, (h if j < n - 1 else t1 - tj)
+
+
 class _Steps(ctypes.Structure):
     """``orbatt_steps`` of exchange.c."""
     _fields_ = [("ops", ctypes.c_void_p), ("count", ctypes.c_int32), ("tail", ctypes.c_int32),
@@ -304,8 +312,7 @@ class Exchange:
             if k >= k_end:
                 return
             for j in range(k, k_end):
-                tj = t0 + j * h
-                run(tj, h if j < n - 1 else t1 - tj)
+                run(*segment_step(t0, h, j, n, t1))
             for get in tail:
                 get()
         return run_steps
@@ -366,12 +373,10 @@ class Exchange:
                     tp = t0 + (j - 1) * h
                     for fmu in steppers:
                         fmu.time = tp + h
-                tj = t0 + j * h
-                i = steps_fn(ctx_p, stopped(i, stop[0], stop[1], tj, h if j < n - 1 else t1 - tj),
+                i = steps_fn(ctx_p, stopped(i, stop[0], stop[1], *segment_step(t0, h, j, n, t1)),
                              t0, h, at.value, k_end, n, t1)
-            j = k_end - 1
-            tj = t0 + j * h
-            t_end = tj + (h if j < n - 1 else t1 - tj)
+            tj, hj = segment_step(t0, h, k_end - 1, n, t1)
+            t_end = tj + hj
             for fmu in steppers:
                 fmu.time = t_end
         self.run_steps = run_steps

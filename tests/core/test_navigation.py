@@ -160,3 +160,25 @@ def test_bad_channels_are_refused(bad, word):
 def test_bad_period_is_refused():
     with pytest.raises(CoreError, match="update_period"):
         N.ErrorSequence((N.channel(1.0),), 0.0, 0)
+
+
+def test_gauss_pairs_draw_what_random_gauss_draws():
+    """The navigation's Box–Muller pairs written out (N.gauss_pairs) are random.gauss's draws, value for
+    value, and leave the generator where 2n calls of it leave it; with a pair half used (a call of
+    rng.gauss before) they are its calls. And the written-out pairs are what this Python uses
+    (_PAIRS_MATCH), else the speed-up would be gone without a sign."""
+    import random
+    assert N._PAIRS_MATCH
+    for seed in (0, 1, 2, 12345, 2 ** 53):
+        a, b = random.Random(seed), random.Random(seed)
+        got = N.gauss_pairs(a, 500)
+        want = [b.gauss(0.0, 1.0) for _ in range(1000)]
+        assert got == want and a.getstate() == b.getstate()
+        a.gauss(0.0, 1.0)                          # half a pair left in the generator
+        b.gauss(0.0, 1.0)
+        assert N.gauss_pairs(a, 3) == [b.gauss(0.0, 1.0) for _ in range(6)] and a.getstate() == b.getstate()
+    # standard normal (checked against the distribution, not only against random.gauss)
+    z = N.gauss_pairs(random.Random(7), 50000)
+    mean = sum(z) / len(z)
+    var = sum((x - mean) ** 2 for x in z) / (len(z) - 1)
+    assert abs(mean) < 4 / math.sqrt(len(z)) and abs(var - 1.0) < 0.02
