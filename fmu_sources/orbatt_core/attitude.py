@@ -188,69 +188,107 @@ def derivatives(body: WheelBody, sigma: VecLike, h_b: VecLike, h_a: VecLike, g_a
             (g_a[0], g_a[1], g_a[2]))
 
 
-def _rates(k: tuple[float, ...], s0: float, s1: float, s2: float, b0: float, b1: float, b2: float,
-           c0: float, c1: float, c2: float) -> tuple[float, float, float, float, float, float]:
-    """(σ̇, ḣ_B) as six floats: :func:`derivatives` unrolled for the RK4 stages.
+def rk4_step(body: WheelBody, sigma: VecLike, h_b: VecLike, h_a: VecLike, g_a: VecLike, g_e: VecLike,
+             dt: float) -> tuple[Vec3, Vec3, Vec3]:
+    """One classical Runge–Kutta step of length dt [s] with held torques.
 
-    ``k`` is the flat tuple of A (9, row-major), J⁻¹ (9) and g_e (3) built
-    once per step by :func:`rk4_step`; (s, b, c) are σ, h_B and h_a. Every
-    product and sum is the one of :func:`body_rate`, :func:`~orbatt_core.vec.cross`
-    and :func:`~orbatt_core.mrp.mrp_rate`, in the same order, so the result is
-    bit-identical to :func:`derivatives`.
+    The four stages evaluate :func:`derivatives` written out in one function (it
+    runs for every attitude step: a call per stage costs more than its
+    arithmetic): ω = J⁻¹(h_B − A h_a) (eq. 21), σ̇ (eq. 23), ḣ_B = h_B × ω + g_e
+    (eq. 20), every product and sum the one of :func:`body_rate`,
+    :func:`~orbatt_core.mrp.mrp_rate` and :func:`~orbatt_core.vec.cross`, in
+    the same order, so the step is bit-identical to the RK4 of
+    :func:`derivatives` (tests/core/test_attitude.py). ḣ_a = g_a is constant
+    over the step, so h_a advances exactly (h_a + ½dt·g_a at the midpoint,
+    h_a + dt·g_a at the end). The shadow-set switch (|σ| ≤ 1) is applied after the step.
     """
-    a00, a01, a02, a10, a11, a12, a20, a21, a22, j00, j01, j02, j10, j11, j12, j20, j21, j22, e0, e1, e2 = k
-    # ω = J⁻¹(h_B − A h_a), eq. (21)
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = body.axis
+    (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = body.Jinv
+    e0, e1, e2 = g_e
+    s0, s1, s2 = sigma
+    b0, b1, b2 = h_b
+    c0, c1, c2 = h_a
+    g0, g1, g2 = g_a
+    d2 = 0.5 * dt
+    m0, m1, m2 = c0 + d2 * g0, c1 + d2 * g1, c2 + d2 * g2
+    f0, f1, f2 = c0 + dt * g0, c1 + dt * g1, c2 + dt * g2
+    # stage 1 at (σ, h_B, h_a)
     x0 = b0 - (a00 * c0 + a01 * c1 + a02 * c2)
     x1 = b1 - (a10 * c0 + a11 * c1 + a12 * c2)
     x2 = b2 - (a20 * c0 + a21 * c1 + a22 * c2)
     w0 = j00 * x0 + j01 * x1 + j02 * x2
     w1 = j10 * x0 + j11 * x1 + j12 * x2
     w2 = j20 * x0 + j21 * x1 + j22 * x2
-    # σ̇ = ¼[(1−σ²)ω + 2 σ×ω + 2σ(σ·ω)], eq. (23)
     c = 1.0 - (s0 * s0 + s1 * s1 + s2 * s2)
     sw = s0 * w0 + s1 * w1 + s2 * w2
-    return (0.25 * (c * w0 + 2.0 * (s1 * w2 - s2 * w1) + 2.0 * s0 * sw),
-            0.25 * (c * w1 + 2.0 * (s2 * w0 - s0 * w2) + 2.0 * s1 * sw),
-            0.25 * (c * w2 + 2.0 * (s0 * w1 - s1 * w0) + 2.0 * s2 * sw),
-            # ḣ_B = h_B × ω + g_e, eq. (20)
-            (b1 * w2 - b2 * w1) + e0, (b2 * w0 - b0 * w2) + e1, (b0 * w1 - b1 * w0) + e2)
-
-
-def rk4_step(body: WheelBody, sigma: VecLike, h_b: VecLike, h_a: VecLike, g_a: VecLike, g_e: VecLike,
-             dt: float) -> tuple[Vec3, Vec3, Vec3]:
-    """One classical Runge–Kutta step of length dt [s] with held torques.
-
-    The four stages evaluate :func:`derivatives` (through its unrolled form
-    :func:`_rates`). ḣ_a = g_a is constant over the step, so h_a advances
-    exactly. The shadow-set switch (|σ| ≤ 1) is applied after the step.
-    """
-    k = body.axis[0] + body.axis[1] + body.axis[2] + body.Jinv[0] + body.Jinv[1] + body.Jinv[2] + tuple(g_e)
-    s0, s1, s2 = sigma
-    b0, b1, b2 = h_b
-    c0, c1, c2 = h_a
-    g0, g1, g2 = g_a
-    d2 = 0.5 * dt
-    # h_a at the midpoint (stages 2 and 3) and at the end (stage 4)
-    m0, m1, m2 = c0 + d2 * g0, c1 + d2 * g1, c2 + d2 * g2
-    e0, e1, e2 = c0 + dt * g0, c1 + dt * g1, c2 + dt * g2
-    p1 = _rates(k, s0, s1, s2, b0, b1, b2, c0, c1, c2)
-    p2 = _rates(k, s0 + d2 * p1[0], s1 + d2 * p1[1], s2 + d2 * p1[2],
-                b0 + d2 * p1[3], b1 + d2 * p1[4], b2 + d2 * p1[5], m0, m1, m2)
-    p3 = _rates(k, s0 + d2 * p2[0], s1 + d2 * p2[1], s2 + d2 * p2[2],
-                b0 + d2 * p2[3], b1 + d2 * p2[4], b2 + d2 * p2[5], m0, m1, m2)
-    p4 = _rates(k, s0 + dt * p3[0], s1 + dt * p3[1], s2 + dt * p3[2],
-                b0 + dt * p3[3], b1 + dt * p3[4], b2 + dt * p3[5], e0, e1, e2)
+    p10 = 0.25 * (c * w0 + 2.0 * (s1 * w2 - s2 * w1) + 2.0 * s0 * sw)
+    p11 = 0.25 * (c * w1 + 2.0 * (s2 * w0 - s0 * w2) + 2.0 * s1 * sw)
+    p12 = 0.25 * (c * w2 + 2.0 * (s0 * w1 - s1 * w0) + 2.0 * s2 * sw)
+    p13 = (b1 * w2 - b2 * w1) + e0
+    p14 = (b2 * w0 - b0 * w2) + e1
+    p15 = (b0 * w1 - b1 * w0) + e2
+    # stage 2 at the midpoint along stage 1
+    t0, t1, t2 = s0 + d2 * p10, s1 + d2 * p11, s2 + d2 * p12
+    u0, u1, u2 = b0 + d2 * p13, b1 + d2 * p14, b2 + d2 * p15
+    x0 = u0 - (a00 * m0 + a01 * m1 + a02 * m2)
+    x1 = u1 - (a10 * m0 + a11 * m1 + a12 * m2)
+    x2 = u2 - (a20 * m0 + a21 * m1 + a22 * m2)
+    w0 = j00 * x0 + j01 * x1 + j02 * x2
+    w1 = j10 * x0 + j11 * x1 + j12 * x2
+    w2 = j20 * x0 + j21 * x1 + j22 * x2
+    c = 1.0 - (t0 * t0 + t1 * t1 + t2 * t2)
+    sw = t0 * w0 + t1 * w1 + t2 * w2
+    p20 = 0.25 * (c * w0 + 2.0 * (t1 * w2 - t2 * w1) + 2.0 * t0 * sw)
+    p21 = 0.25 * (c * w1 + 2.0 * (t2 * w0 - t0 * w2) + 2.0 * t1 * sw)
+    p22 = 0.25 * (c * w2 + 2.0 * (t0 * w1 - t1 * w0) + 2.0 * t2 * sw)
+    p23 = (u1 * w2 - u2 * w1) + e0
+    p24 = (u2 * w0 - u0 * w2) + e1
+    p25 = (u0 * w1 - u1 * w0) + e2
+    # stage 3 at the midpoint along stage 2
+    t0, t1, t2 = s0 + d2 * p20, s1 + d2 * p21, s2 + d2 * p22
+    u0, u1, u2 = b0 + d2 * p23, b1 + d2 * p24, b2 + d2 * p25
+    x0 = u0 - (a00 * m0 + a01 * m1 + a02 * m2)
+    x1 = u1 - (a10 * m0 + a11 * m1 + a12 * m2)
+    x2 = u2 - (a20 * m0 + a21 * m1 + a22 * m2)
+    w0 = j00 * x0 + j01 * x1 + j02 * x2
+    w1 = j10 * x0 + j11 * x1 + j12 * x2
+    w2 = j20 * x0 + j21 * x1 + j22 * x2
+    c = 1.0 - (t0 * t0 + t1 * t1 + t2 * t2)
+    sw = t0 * w0 + t1 * w1 + t2 * w2
+    p30 = 0.25 * (c * w0 + 2.0 * (t1 * w2 - t2 * w1) + 2.0 * t0 * sw)
+    p31 = 0.25 * (c * w1 + 2.0 * (t2 * w0 - t0 * w2) + 2.0 * t1 * sw)
+    p32 = 0.25 * (c * w2 + 2.0 * (t0 * w1 - t1 * w0) + 2.0 * t2 * sw)
+    p33 = (u1 * w2 - u2 * w1) + e0
+    p34 = (u2 * w0 - u0 * w2) + e1
+    p35 = (u0 * w1 - u1 * w0) + e2
+    # stage 4 at the end along stage 3
+    t0, t1, t2 = s0 + dt * p30, s1 + dt * p31, s2 + dt * p32
+    u0, u1, u2 = b0 + dt * p33, b1 + dt * p34, b2 + dt * p35
+    x0 = u0 - (a00 * f0 + a01 * f1 + a02 * f2)
+    x1 = u1 - (a10 * f0 + a11 * f1 + a12 * f2)
+    x2 = u2 - (a20 * f0 + a21 * f1 + a22 * f2)
+    w0 = j00 * x0 + j01 * x1 + j02 * x2
+    w1 = j10 * x0 + j11 * x1 + j12 * x2
+    w2 = j20 * x0 + j21 * x1 + j22 * x2
+    c = 1.0 - (t0 * t0 + t1 * t1 + t2 * t2)
+    sw = t0 * w0 + t1 * w1 + t2 * w2
+    p40 = 0.25 * (c * w0 + 2.0 * (t1 * w2 - t2 * w1) + 2.0 * t0 * sw)
+    p41 = 0.25 * (c * w1 + 2.0 * (t2 * w0 - t0 * w2) + 2.0 * t1 * sw)
+    p42 = 0.25 * (c * w2 + 2.0 * (t0 * w1 - t1 * w0) + 2.0 * t2 * sw)
+    p43 = (u1 * w2 - u2 * w1) + e0
+    p44 = (u2 * w0 - u0 * w2) + e1
+    p45 = (u0 * w1 - u1 * w0) + e2
     d6 = dt / 6.0
-    n0 = s0 + d6 * (p1[0] + 2.0 * p2[0] + 2.0 * p3[0] + p4[0])
-    n1 = s1 + d6 * (p1[1] + 2.0 * p2[1] + 2.0 * p3[1] + p4[1])
-    n2 = s2 + d6 * (p1[2] + 2.0 * p2[2] + 2.0 * p3[2] + p4[2])
-    hb = (b0 + d6 * (p1[3] + 2.0 * p2[3] + 2.0 * p3[3] + p4[3]),
-          b1 + d6 * (p1[4] + 2.0 * p2[4] + 2.0 * p3[4] + p4[4]),
-          b2 + d6 * (p1[5] + 2.0 * p2[5] + 2.0 * p3[5] + p4[5]))
+    n0 = s0 + d6 * (p10 + 2.0 * p20 + 2.0 * p30 + p40)
+    n1 = s1 + d6 * (p11 + 2.0 * p21 + 2.0 * p31 + p41)
+    n2 = s2 + d6 * (p12 + 2.0 * p22 + 2.0 * p32 + p42)
+    hb = (b0 + d6 * (p13 + 2.0 * p23 + 2.0 * p33 + p43),
+          b1 + d6 * (p14 + 2.0 * p24 + 2.0 * p34 + p44),
+          b2 + d6 * (p15 + 2.0 * p25 + 2.0 * p35 + p45))
     q = n0 * n0 + n1 * n1 + n2 * n2
     if q > 1.0:                     # to_short: the shadow set −σ/|σ|²
-        return (-n0 / q, -n1 / q, -n2 / q), hb, (e0, e1, e2)
-    return (n0, n1, n2), hb, (e0, e1, e2)
+        return (-n0 / q, -n1 / q, -n2 / q), hb, (f0, f1, f2)
+    return (n0, n1, n2), hb, (f0, f1, f2)
 
 
 def limit_wheel_torque(body: WheelBody, h_b: VecLike, h_a: VecLike, g_a: VecLike, dt: float,

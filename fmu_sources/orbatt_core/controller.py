@@ -105,6 +105,61 @@ def lyapunov_control(body: WheelBody, k1: float, k2: float, sigma: VecLike, omeg
     -------
     ControlOutput
     """
+    if body.Ainv is None or not (omega_ref[0] == 0.0 and omega_ref[1] == 0.0 and omega_ref[2] == 0.0):
+        return lyapunov_control_parts(body, k1, k2, sigma, omega, h_b, sigma_ref, omega_ref, ext_torque,
+                                      torque_max, saturate, slew_margin, slew_factor)
+    # ω_R = 0 (every paper scenario): lyapunov_control_parts written out in one function (it runs
+    # at every attitude step; a call costs more than its arithmetic), each sum and product that of
+    # relative_mrp, to_short, finish_control, principal_angle and slew_time_estimate in their
+    # order, so the result is bit-identical (tests/core/test_controller.py)
+    s0, s1, s2 = sigma
+    r0, r1, r2 = sigma_ref
+    q = s0 * s0 + s1 * s1 + s2 * s2
+    rr = r0 * r0 + r1 * r1 + r2 * r2
+    den = 1.0 + rr * q + 2.0 * (r0 * s0 + r1 * s1 + r2 * s2)
+    if abs(den) < 1e-8:                # near 360°: relative_mrp's shadow-set branch
+        d0, d1, d2 = relative_mrp(sigma, sigma_ref)
+    else:
+        a, b = 1.0 - rr, 1.0 - q
+        d0 = (a * s0 - b * r0 + 2.0 * (s1 * r2 - s2 * r1)) / den
+        d1 = (a * s1 - b * r1 + 2.0 * (s2 * r0 - s0 * r2)) / den
+        d2 = (a * s2 - b * r2 + 2.0 * (s0 * r1 - s1 * r0)) / den
+        n = d0 * d0 + d1 * d1 + d2 * d2
+        if n > 1.0:                    # to_short
+            d0, d1, d2 = -d0 / n, -d1 / n, -d2 / n
+    # δω = ω (ω_R = 0); h_B × ω + g_e + k1 δσ + k2 δω, then A⁻¹
+    b0, b1, b2 = h_b
+    w0, w1, w2 = omega
+    x0 = b1 * w2 - b2 * w1 + ext_torque[0] + k1 * d0 + k2 * w0
+    x1 = b2 * w0 - b0 * w2 + ext_torque[1] + k1 * d1 + k2 * w1
+    x2 = b0 * w1 - b1 * w0 + ext_torque[2] + k1 * d2 + k2 * w2
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = body.Ainv
+    g0 = m00 * x0 + m01 * x1 + m02 * x2
+    g1 = m10 * x0 + m11 * x1 + m12 * x2
+    g2 = m20 * x0 + m21 * x1 + m22 * x2
+    if not math.isfinite(g0 + g1 + g2):       # finish_control's check and message
+        return finish_control(body, (g0, g1, g2), (d0, d1, d2), torque_max, saturate, _LYAPUNOV_INPUTS,
+                              slew_margin, slew_factor)
+    if saturate and torque_max > 0.0:
+        m = torque_max
+        g0 = m if g0 > m else -m if g0 < -m else g0
+        g1 = m if g1 > m else -m if g1 < -m else g1
+        g2 = m if g2 > m else -m if g2 < -m else g2
+    phi = 4.0 * math.atan(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2))
+    t_slew = (slew_factor * (2.0 * math.sqrt(body.i_max * abs(phi) / torque_max)) + slew_margin
+              if torque_max > 0.0 else 0.0)
+    return ControlOutput((g0, g1, g2), (d0, d1, d2), phi, t_slew)
+
+
+_LYAPUNOV_INPUTS = "sigma, omega, h_body, sigma_ref, omega_ref or ext_torque"
+
+
+def lyapunov_control_parts(body: WheelBody, k1: float, k2: float, sigma: VecLike, omega: VecLike, h_b: VecLike,
+                           sigma_ref: VecLike, omega_ref: VecLike = (0.0, 0.0, 0.0),
+                           ext_torque: VecLike = (0.0, 0.0, 0.0), torque_max: float = 0.0,
+                           saturate: bool = False, slew_margin: float = 0.0,
+                           slew_factor: float = 1.0) -> ControlOutput:
+    """:func:`lyapunov_control` composed of its parts (any ω_R, and the reference of its written-out form)."""
     ds = relative_mrp(sigma, sigma_ref)
     dw = rate_error(ds, omega, omega_ref)
     # h_B × ω + g_e + k1 δσ + k2 δω, then A⁻¹ (cross and matvec unrolled: hot path)
@@ -115,8 +170,7 @@ def lyapunov_control(body: WheelBody, k1: float, k2: float, sigma: VecLike, omeg
     r2 = b0 * w1 - b1 * w0 + ext_torque[2] + k1 * ds[2] + k2 * dw[2]
     (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = axis_inverse(body)
     g = (m00 * r0 + m01 * r1 + m02 * r2, m10 * r0 + m11 * r1 + m12 * r2, m20 * r0 + m21 * r1 + m22 * r2)
-    return finish_control(body, g, ds, torque_max, saturate,
-                          "sigma, omega, h_body, sigma_ref, omega_ref or ext_torque", slew_margin, slew_factor)
+    return finish_control(body, g, ds, torque_max, saturate, _LYAPUNOV_INPUTS, slew_margin, slew_factor)
 
 
 def axis_inverse(body: WheelBody) -> Mat3:

@@ -57,11 +57,12 @@ from .algorithms import FixedStepAlgorithm, Outcome, _Base, algorithm_for
 from .protocol import System
 from .timeline import MissionSystem, formation_summary, interleave, labelled, lockstep
 
-#: Progress callback of a run: update(t [s], text shown beside the bar or None).
-Progress = Callable[[float, Optional[str]], None]
+#: Progress callback of a run: update(t [s], a function giving the text shown beside the bar, or
+#: None); the text is made only when the bar is redrawn (the callback runs at every recorded row).
+Progress = Callable[[float, Optional[Callable[[], str]]], None]
 
 
-def _no_progress(t: float, events: Optional[str] = None) -> None:
+def _no_progress(t: float, events: Optional[Callable[[], str]] = None) -> None:
     """The progress callback of a run without a progress bar."""
 
 
@@ -81,13 +82,13 @@ def _progress_bar(sc: Scenario, enabled: bool) -> Iterator[Progress]:
                bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} {unit}s [{elapsed}<{remaining}{postfix}]")
     state = {"last": 0.0}
 
-    def update(t: float, events: Optional[str] = None) -> None:
+    def update(t: float, events: Optional[Callable[[], str]] = None) -> None:
         x = min(total, t * scale)
         if x - state["last"] >= total / 400 or x >= total:
+            if events is not None:        # before the update, which redraws the bar
+                bar.set_postfix_str(events(), refresh=False)
             bar.update(x - state["last"])
             state["last"] = x
-            if events is not None:
-                bar.set_postfix_str(events, refresh=False)
     try:
         yield update
     finally:
@@ -505,9 +506,12 @@ def _simulate(top: OutputFolder, folders: dict[str, OutputFolder], mission: Miss
                         (report or _quiet)(f"warning: {w}")
                         for m in {id(x): x for x in (mans[name], manifest)}.values():
                             m["warnings"].append(w)
+                update(t, events)
+
+            def events() -> str:
                 fired = sum(r.events["fire_start"] for r in recs.values())
                 failed = sum(r.events["check_fail"] for r in recs.values())
-                update(t, f"{many}fired {fired}, failed checks {failed}")
+                return f"{many}fired {fired}, failed checks {failed}"
             _start(mission, system, folders, recs, algos)(prog)
             for rec in recs.values():
                 rec.close()

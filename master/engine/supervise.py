@@ -6,6 +6,13 @@ runs it. So ``orbatt run`` (and each sample of ``orbatt sweep``) runs the
 simulation in a child process, ``python -m master.engine.supervise REQUEST``,
 and the parent (this module's :func:`run_in_child`):
 
+* starts the child by ``fork`` when this process runs one thread (the CLI): the
+  child has every module the parent imported, so it starts in milliseconds
+  instead of importing NumPy, fmpy and orbatt again; it is then what the
+  spawned child would be (own session, ``TMPDIR``, signals at their defaults,
+  its own exit functions only). A process with more threads (a Dask worker)
+  spawns ``python -m master.engine.supervise``, where fork could copy a lock
+  another thread holds;
 * gives the child a private temporary folder (``TMPDIR``): the FMU extraction
   folders go there and the parent removes it, whatever happened;
 * shares with it a small status record (:mod:`master.fmi.monitor`): the FMI
@@ -33,16 +40,20 @@ from __future__ import annotations
 import atexit
 import contextlib
 import ctypes
+import faulthandler
 import importlib
 import json
 import os
 import pickle
+import select
 import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
+import traceback
 from pathlib import Path
 from types import FrameType
 from typing import Any, Callable, Literal, Mapping, Optional, Sequence, Union, cast
@@ -50,7 +61,7 @@ from typing import Any, Callable, Literal, Mapping, Optional, Sequence, Union, c
 from ..config.mission import Mission
 from ..errors import EXIT_INTERRUPTED, FMUFault, OrbattError, Terminated
 from ..fmi import monitor
-from ..fmi.archive import new_extraction_dir
+from ..fmi.archive import after_fork as archive_state_after_fork, new_extraction_dir
 from ..output.folder import OutputFolder
 from ..output.results import now
 from .run import staged_run
@@ -106,7 +117,7 @@ def _signal_name(num: int) -> str:
 class _Forwarder:
     """SIGINT/SIGTERM in the parent → SIGINT to the child (then SIGKILL on the third)."""
 
-    def __init__(self, proc: subprocess.Popen[bytes]) -> None:
+    def __init__(self, proc: Union[subprocess.Popen[bytes], _ForkedChild]) -> None:
         self.proc, self.count, self.terminated = proc, 0, False
         self.first: Optional[float] = None
         self._old: dict[int, Any] = {}
@@ -131,22 +142,32 @@ class _Forwarder:
 
 
 def run_in_child(target: str, args: Sequence[Any] = (), kwargs: Optional[Mapping[str, Any]] = None,
-                 fmi_timeout_s: float = FMI_CALL_TIMEOUT_S, time_limit_s: Optional[float] = None) -> ChildEnd:
+                 fmi_timeout_s: float = FMI_CALL_TIMEOUT_S, time_limit_s: Optional[float] = None,
+                 start: str = "auto") -> ChildEnd:
     """Call ``target(*args, **kwargs)`` ("package.module:function") in a supervised child process.
 
     Returns a :class:`ChildEnd`; ``value`` is the target's return value when ``how`` is "ok".
     ``fmi_timeout_s`` [s] limits one FMI call, ``time_limit_s`` [s] the whole call (None: no limit).
+    ``start``: "fork", "spawn" (``python -m master.engine.supervise``) or "auto" (fork when this
+    process runs one thread and can fork, else spawn).
     """
+    if start == "auto":
+        start = "fork" if hasattr(os, "fork") and threading.active_count() == 1 else "spawn"
     # the child's TMPDIR: an owned temporary folder (master.fmi.archive), so that one left by a
     # supervisor that was itself killed (e.g. a Dask worker) is removed by the next orbatt process
     work = new_extraction_dir()
     try:
         mm, st = monitor.open_status(work / "status", create=True)
-        with open(work / "request.pkl", "wb") as f:
-            pickle.dump({"target": target, "args": tuple(args), "kwargs": dict(kwargs or {})}, f)
-        env = dict(os.environ, TMPDIR=str(work), ORBATT_SUPERVISED="1")
-        proc = subprocess.Popen([sys.executable, "-m", "master.engine.supervise", str(work)], env=env,
-                                start_new_session=True)
+        request = {"target": target, "args": tuple(args), "kwargs": dict(kwargs or {})}
+        proc: Union[subprocess.Popen[bytes], _ForkedChild]
+        if start == "fork":
+            proc = _fork_child(work, request)
+        else:
+            with open(work / "request.pkl", "wb") as f:
+                pickle.dump(request, f)
+            env = dict(os.environ, TMPDIR=str(work), ORBATT_SUPERVISED="1")
+            proc = subprocess.Popen([sys.executable, "-m", "master.engine.supervise", str(work)], env=env,
+                                    start_new_session=True)
         try:
             with _Forwarder(proc) as fwd:
                 killed = _watch(proc, st, fwd, fmi_timeout_s, time_limit_s)
@@ -162,8 +183,98 @@ def run_in_child(target: str, args: Sequence[Any] = (), kwargs: Optional[Mapping
         shutil.rmtree(work, ignore_errors=True)
 
 
-def _watch(proc: subprocess.Popen[bytes], st: monitor.Status, fwd: _Forwarder, fmi_timeout_s: float,
-           time_limit_s: Optional[float]) -> Optional[str]:
+class _ForkedChild:
+    """A child made by :func:`_fork_child`, with what the supervisor uses of subprocess.Popen:
+    ``pid``, ``returncode`` (−N: killed by signal N), ``poll``, ``wait``, ``send_signal``, ``kill``."""
+
+    def __init__(self, pid: int) -> None:
+        self.pid = pid
+        self.returncode: Optional[int] = None
+        try:                              # readable when the child has ended (Linux ≥ 5.3)
+            self._fd: Optional[int] = os.pidfd_open(pid)
+        except (AttributeError, OSError):
+            self._fd = None
+
+    def poll(self) -> Optional[int]:
+        if self.returncode is None:
+            pid, status = os.waitpid(self.pid, os.WNOHANG)
+            if pid:
+                self._ended(status)
+        return self.returncode
+
+    def wait(self, timeout: Optional[float] = None) -> int:
+        if self.returncode is not None:
+            return self.returncode
+        if timeout is None:
+            self._ended(os.waitpid(self.pid, 0)[1])
+            return cast(int, self.returncode)
+        deadline, delay = time.monotonic() + timeout, 0.0005
+        while self.poll() is None:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise subprocess.TimeoutExpired(f"child {self.pid}", timeout)
+            if self._fd is not None:
+                select.select([self._fd], [], [], left)
+            else:                          # as subprocess.Popen.wait: sleeps growing to 50 ms
+                delay = min(delay * 2, left, 0.05)
+                time.sleep(delay)
+        return cast(int, self.returncode)
+
+    def _ended(self, status: int) -> None:
+        self.returncode = os.waitstatus_to_exitcode(status)
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def send_signal(self, sig: int) -> None:
+        if self.returncode is None:
+            os.kill(self.pid, sig)
+
+    def kill(self) -> None:
+        self.send_signal(signal.SIGKILL)
+
+
+def _fork_child(work: Path, request: dict[str, Any]) -> _ForkedChild:
+    """Fork the child of ``request`` (one thread only: see the module's notes)."""
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    pid = os.fork()
+    if pid:
+        return _ForkedChild(pid)
+    code = 1
+    try:                                   # the child: never returns into the parent's code
+        os.setsid()
+        os.environ.update(TMPDIR=str(work), ORBATT_SUPERVISED="1")
+        tempfile.tempdir = None            # gettempdir() reads TMPDIR again
+        archive_state_after_fork()
+        # the streams of a new process: file descriptors 1 and 2 (the parent's may be in-memory
+        # captures, e.g. pytest's); Python's fault handler only as the environment asks
+        sys.stdout, sys.stderr = sys.__stdout__, sys.__stderr__
+        if faulthandler.is_enabled() and not (os.environ.get("PYTHONFAULTHANDLER") or "faulthandler" in sys._xoptions):
+            faulthandler.disable()
+        for num in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT, signal.SIGUSR1,
+                    signal.SIGUSR2, signal.SIGCHLD, signal.SIGALRM):
+            # what a new Python would have: an ignored signal stays ignored, a caught one is reset
+            if signal.getsignal(num) not in (signal.SIG_IGN, signal.SIG_DFL, None):
+                signal.signal(num, signal.default_int_handler if num == signal.SIGINT else signal.SIG_DFL)
+        if signal.getsignal(signal.SIGINT) == signal.SIG_DFL:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+        _clear_exit_functions()            # the parent's are the parent's (they would remove its files)
+        code = _child_run(work, request)
+        _run_exit_functions()
+    except BaseException:                  # a bug in the lines above: say it, exit 1
+        with contextlib.suppress(Exception):
+            traceback.print_exc()
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        os._exit(code)
+
+
+def _watch(proc: Union[subprocess.Popen[bytes], _ForkedChild], st: monitor.Status, fwd: _Forwarder,
+           fmi_timeout_s: float, time_limit_s: Optional[float]) -> Optional[str]:
     """Wait for the child; kill it on an FMI call timeout or the time limit. Returns why it was
     killed ("fmi-timeout", "time-limit", "grace") or None."""
     t0 = time.monotonic()
@@ -354,15 +465,46 @@ def _release_pythonfmu_at_exit() -> None:
         fmu.release_pythonfmu_states()
 
 
+def _clear_exit_functions() -> None:
+    clear = getattr(atexit, "_clear", None)
+    if clear is not None:
+        clear()
+
+
+def _run_exit_functions() -> None:
+    run = getattr(atexit, "_run_exitfuncs", None)
+    if run is not None:
+        run()
+    else:
+        _release_pythonfmu_at_exit()
+
+
+def _drop_tracebacks(exc: BaseException) -> None:
+    """The error without its tracebacks (nor those of its causes): the parent needs its message, and
+    a traceback pickled by a process that installed tblib's pickling (dask.distributed does) is
+    unpickled into frames that keep the parent's objects alive."""
+    seen: set[int] = set()
+    e: Optional[BaseException] = exc
+    while e is not None and id(e) not in seen:
+        seen.add(id(e))
+        e.__traceback__ = None
+        e = e.__cause__ or e.__context__
+
+
 def _child_main(work_dir: str) -> int:
-    """Entry of the child: run the request of ``work_dir``/request.pkl, write result.pkl; the exit code."""
+    """Entry of a spawned child: run the request of ``work_dir``/request.pkl; the exit code."""
     work = Path(work_dir)
+    with open(work / "request.pkl", "rb") as f:
+        req = pickle.load(f)
+    return _child_run(work, req)
+
+
+def _child_run(work: Path, req: dict[str, Any]) -> int:
+    """The child's work: run ``req`` ({"target", "args", "kwargs"}), write result.pkl; the exit code."""
     atexit.register(_release_pythonfmu_at_exit)
     with contextlib.suppress(Exception):      # die with the parent (Linux)
         ctypes.CDLL(None).prctl(1, signal.SIGKILL)    # PR_SET_PDEATHSIG
     monitor.activate(work / "status")
-    with open(work / "request.pkl", "rb") as f:
-        req = pickle.load(f)
     mod, _, fn = req["target"].partition(":")
     code = 0
     try:
@@ -377,6 +519,8 @@ def _child_main(work_dir: str) -> int:
         result, code = {"error": OrbattError(f"{name}{exc.strerror or exc}")}, 1
     except Exception as exc:           # a bug: still a one-line message and an exit code
         result, code = {"error": OrbattError(f"internal error {type(exc).__name__}: {exc}")}, 1
+    if "error" in result:
+        _drop_tracebacks(result["error"])
     tmp = work / "result.pkl.tmp"
     try:
         with open(tmp, "wb") as f:

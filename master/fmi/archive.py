@@ -166,6 +166,13 @@ def new_extraction_dir():
     return d
 
 
+def after_fork():
+    """In a forked child: forget the parent's clean-up state, so that the child's first
+    :func:`new_extraction_dir` cleans and registers its own removal at exit, as a new process does."""
+    global _cleaned
+    _cleaned = False
+
+
 def _owner(d):
     """(pid, start time) from an extraction folder's owner file, or None if it is not one of ours."""
     m = _NAME.match(d.name)

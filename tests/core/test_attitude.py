@@ -112,6 +112,37 @@ def test_substeps_are_equal_and_bounded():
     assert attitude.integrate(body, s0, hb0, ha0, g, (0.0, 0.0, 0.0), 0.0, 0.3) == (s0, hb0, ha0)
 
 
+
+def _rk4_of_derivatives(body, s, hb, ha, g, ge, dt):
+    """The RK4 step of attitude.derivatives, written plainly (h_a advanced exactly: ḣ_a = g)."""
+    def along(x, k, c):
+        return tuple(xi + c * ki for xi, ki in zip(x, k))
+    mid = along(ha, g, 0.5 * dt)
+    k1 = attitude.derivatives(body, s, hb, ha, g, ge)
+    k2 = attitude.derivatives(body, along(s, k1[0], 0.5 * dt), along(hb, k1[1], 0.5 * dt), mid, g, ge)
+    k3 = attitude.derivatives(body, along(s, k2[0], 0.5 * dt), along(hb, k2[1], 0.5 * dt), mid, g, ge)
+    k4 = attitude.derivatives(body, along(s, k3[0], dt), along(hb, k3[1], dt), along(ha, g, dt), g, ge)
+    d6 = dt / 6.0
+    n = tuple(x + d6 * (a + 2.0 * b + 2.0 * c + d) for x, a, b, c, d in zip(s, k1[0], k2[0], k3[0], k4[0]))
+    hb1 = tuple(x + d6 * (a + 2.0 * b + 2.0 * c + d) for x, a, b, c, d in zip(hb, k1[1], k2[1], k3[1], k4[1]))
+    q = n[0] * n[0] + n[1] * n[1] + n[2] * n[2]
+    return ((tuple(-x / q for x in n) if q > 1.0 else n), hb1, along(ha, g, dt)), q > 1.0
+
+
+@pytest.mark.parametrize("axes", [np.eye(3), A_SKEW], ids=["orthogonal", "skew"])
+def test_rk4_step_is_the_rk4_of_derivatives_to_the_bit(axes):
+    """rk4_step's written-out stages are derivatives' arithmetic in its order: equal to the last
+    bit over random states and step lengths, the shadow switch taken in some of them."""
+    body = attitude.make_wheel_body(PAPER_INERTIA, WHEEL_IS, axes)
+    rng = np.random.default_rng(24)
+    switched = 0
+    for _ in range(3000):
+        s, hb, ha, g, ge = (tuple(float(x) for x in rng.uniform(-0.7, 0.7, 3)) for _ in range(5))
+        dt = float(rng.choice([0.5, 0.1, 3.7, 60.0]))
+        want, switch = _rk4_of_derivatives(body, s, hb, ha, g, ge, dt)
+        assert attitude.rk4_step(body, s, hb, ha, g, ge, dt) == want
+        switched += switch
+    assert 100 < switched < 2900
 # ------------------------------------------------------------------ bad input
 def test_singular_inertia_refused():
     with pytest.raises(SingularMatrixError, match="inertia matrix is not positive definite"):

@@ -122,3 +122,31 @@ def test_non_finite_input_raises_instead_of_clipping(saturate):
     with pytest.raises(NonFiniteError, match="wheel torque is not finite"):
         lyapunov_control(body, 1.0, 2.0, (0.1, 0.0, 0.0), (math.nan, 0.0, 0.0), (0.0, 0.0, 0.0),
                          (0.0, 0.0, 0.0), torque_max=0.1, saturate=saturate)
+
+
+@pytest.mark.parametrize("A", [np.eye(3), A_SKEW], ids=["A=I", "A skew"])
+def test_written_out_law_is_the_composed_one_to_the_bit(A):
+    """lyapunov_control's written-out path (ω_R = 0) equals lyapunov_control_parts (relative_mrp,
+    finish_control, ...) in every output bit: with and without saturation, slew margin and
+    factor, σ_B/R switched to its short set or not, and at the near-360° shadow branch."""
+    from orbatt_core.controller import lyapunov_control_parts
+    body = attitude.make_wheel_body(PAPER_INERTIA, WHEEL_IS, A, need_axis_inverse=True)
+    rng = np.random.default_rng(7)
+    shorted = branch = 0
+    for i in range(4000):
+        sigma, omega, h_b, _, sigma_ref, _, g_e = (tuple(float(x) for x in v) for v in random_inputs(rng, A))
+        if i % 100 == 0:          # σ_R the shadow set of σ: the same attitude, denominator 0 (Φ = 360°)
+            q = sum(x * x for x in sigma)
+            sigma_ref = tuple(-x / q for x in sigma)
+        q, rr = sum(x * x for x in sigma), sum(x * x for x in sigma_ref)
+        den = 1.0 + rr * q + 2.0 * sum(a * b for a, b in zip(sigma, sigma_ref))
+        branch += abs(den) < 1e-8
+        args = (body, 0.5, 5.0, sigma, omega, h_b, sigma_ref, (0.0, 0.0, 0.0), g_e,
+                [0.0, 0.05, 1e-4][i % 3], i % 2 == 0, [0.0, 12.5][i % 4 // 2], [1.0, 1.2][i % 3 // 2])
+        got, want = lyapunov_control(*args), lyapunov_control_parts(*args)
+        assert got == want and type(got) is type(want)
+        a, b = 1.0 - rr, 1.0 - q         # the unswitched σ_B/R's norm: > 1 means to_short switched it
+        raw = [(a * s - b * r) for s, r in zip(sigma, sigma_ref)]
+        shorted += abs(den) >= 1e-8 and sum(x * x for x in want.sigma_err) < sum(
+            (x + 2.0 * c) ** 2 for x, c in zip(raw, np.cross(sigma, sigma_ref))) / den ** 2 - 1e-12
+    assert branch >= 40 and shorted > 100
