@@ -60,14 +60,21 @@ def rsw_basis(r: VecLike, v: VecLike) -> np.ndarray:
 
     r̂ = r/|r|, ĥ = (r×v)/|r×v|, θ̂ = ĥ×r̂ (radial, along-track, cross-track;
     SPEC §1). ``rsw_basis(r, v) @ x_N`` gives the O-frame components of x.
+    The cross products are :func:`_cross` (the products and differences of
+    ``np.cross``, without its cost per call: results.csv takes one per orbit row).
     """
     r = np.asarray(r, dtype=float)
     v = np.asarray(v, dtype=float)
     rhat = r / np.linalg.norm(r)
-    h = np.cross(r, v)
+    h = np.array(_cross(r.tolist(), v.tolist()))
     hhat = h / np.linalg.norm(h)
-    that = np.cross(hhat, rhat)
-    return np.vstack((rhat, that, hhat))
+    that = np.array(_cross(hhat.tolist(), rhat.tolist()))
+    return np.array((rhat, that, hhat))
+
+
+def _cross(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float]:
+    """a × b of two 3-vectors of floats: ``np.cross``'s arithmetic (a₁b₂ − a₂b₁, ...), in plain floats."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
 def relative_position_rsw(r_chaser: VecLike, r_target: VecLike, v_target: VecLike) -> np.ndarray:

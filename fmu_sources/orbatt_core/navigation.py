@@ -150,15 +150,18 @@ class ErrorSequence:
         z = gauss_pairs(self._rng, 3 * len(self.channels))     # (w, n) of each component in turn
         out = []
         i = 0
+        # per component: m ← σ_m n (first update) or φ m + q n, then e = bias + m + σ_w w
         for c, phi, q, m in zip(self.channels, self._phi, self._q, self._m):
-            bias, white, markov = c.bias, c.white_sigma, c.markov_sigma
-            e = []
-            for j in range(3):
-                w, n = z[i], z[i + 1]
-                i += 2
-                m[j] = markov * n if first else phi * m[j] + q * n
-                e.append(bias[j] + m[j] + white * w)
-            out.append((e[0], e[1], e[2]))
+            (b0, b1, b2), white = c.bias, c.white_sigma
+            w0, n0, w1, n1, w2, n2 = z[i:i + 6]
+            i += 6
+            if first:
+                markov = c.markov_sigma
+                m0, m1, m2 = markov * n0, markov * n1, markov * n2
+            else:
+                m0, m1, m2 = phi * m[0] + q * n0, phi * m[1] + q * n1, phi * m[2] + q * n2
+            m[0], m[1], m[2] = m0, m1, m2
+            out.append((b0 + m0 + white * w0, b1 + m1 + white * w1, b2 + m2 + white * w2))
         self._e = tuple(out)
         self.k += 1
 

@@ -304,9 +304,11 @@ class Recorder:
         time t); ``thrust_accel`` [m/s², N] is the acceleration applied from t on;
         ``pointing_error``, ``attitude_error`` [rad]."""
         vals = [time_cell(t)]
+        basis: Optional[np.ndarray] = None
         if self.has_orbits:
             if orbits is not None:
-                vals += self._orbit_cells(t, orbits, thrust_accel, accel_cmd_norm)
+                basis = rsw_basis(*orbits.target_rv)      # the target's O frame, once a row
+                vals += self._orbit_cells(t, orbits, basis, thrust_accel, accel_cmd_norm)
             else:
                 vals += [""] * len(ORBIT_COLUMNS)
         if self.has_attitude:
@@ -323,7 +325,8 @@ class Recorder:
             self.max_wheel_speed = max(self.max_wheel_speed, *(abs(x) for x in speed))
             self.limited_rows += any(abs(x) >= 0.999 * self.wheel_speed_max for x in speed)
         if self.nav_orbit:
-            vals += self._nav_orbit_cells(orbits) if orbits is not None else [""] * len(NAV_ORBIT_COLUMNS)
+            vals += self._nav_orbit_cells(orbits, basis) if orbits is not None and basis is not None \
+                else [""] * len(NAV_ORBIT_COLUMNS)
         if self.nav_attitude and attitude is not None:
             est = attitude.estimate()
             if est is None:
@@ -341,16 +344,17 @@ class Recorder:
         if self._since_flush >= self.flush_every or time.monotonic() - self._flushed_at > self.FLUSH_WALL_S:
             self.flush()
 
-    def _orbit_cells(self, t: float, orbits: OrbitState, thrust_accel: VecLike,
+    def _orbit_cells(self, t: float, orbits: OrbitState, basis: np.ndarray, thrust_accel: VecLike,
                      accel_cmd_norm: Optional[float]) -> list[str]:
-        """The orbit columns at time t (relative position, slot error, a, thrust), from the core."""
+        """The orbit columns at time t (relative position, slot error, a, thrust), from the core;
+        ``basis``: the target's O frame (:func:`rsw_basis`)."""
         (rc, vc), (rt, vt) = orbits.chaser_rv, orbits.target_rv
         mu = orbits.mu
-        rel = relative_position_rsw(rc, rt, vt)
+        rel = basis @ (np.asarray(rc, float) - np.asarray(rt, float))
         slot_err = float(np.linalg.norm(rel - slot_position_rsw(rt, vt, mu, self.offsets, self.mean_phase)))
         acc = np.asarray(thrust_accel, float)
         an = float(np.linalg.norm(acc))
-        d = rsw_basis(rt, vt) @ acc / an if an > 0.0 else np.zeros(3)
+        d = basis @ acc / an if an > 0.0 else np.zeros(3)
         rel_cells = [f"{x:.6f}" for x in rel]
         slot_cell = f"{slot_err:.6f}"
         # convergence from the values as written (what reading the file back gives)
@@ -361,14 +365,14 @@ class Recorder:
                 + ["" if accel_cmd_norm is None else f"{accel_cmd_norm:.6e}"])
 
     @staticmethod
-    def _nav_orbit_cells(orbits: OrbitState) -> list[str]:
-        """The orbit navigation's relative position and velocity errors on the target's RSW axes."""
+    def _nav_orbit_cells(orbits: OrbitState, basis: np.ndarray) -> list[str]:
+        """The orbit navigation's relative position and velocity errors on the target's RSW axes
+        (``basis``: the target's O frame, :func:`rsw_basis`, at this row)."""
         est = orbits.estimate()
         if est is None:
             raise TypeError("Recorder.row: this recorder has navigation columns, and the orbits have no estimate")
         (rc, vc), (rt, vt) = orbits.chaser_rv, orbits.target_rv
         (erc, evc), (ert, evt) = est
-        basis = rsw_basis(rt, vt)
         dr = (np.subtract(erc, ert) - np.subtract(rc, rt))
         dv = (np.subtract(evc, evt) - np.subtract(vc, vt))
         return [f"{x:.6g}" for x in basis @ dr] + [f"{x:.6g}" for x in basis @ dv]

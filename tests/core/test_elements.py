@@ -135,3 +135,21 @@ def test_bad_orbits_refused():
         rv2coe(r, (0.0, math.inf, 0.0), MU)
     with pytest.raises(NonEllipticOrbitError):
         coe2rv((7000e3, 1.2, 0, 0, 0, 0), MU)
+
+
+def test_rsw_basis_is_numpys_cross_and_norm_to_the_bit():
+    """rsw_basis's plain-float cross products give np.cross's bits: the same matrix, byte for byte,
+    as the basis built with np.cross and np.vstack (results.csv's O-frame columns keep their digits)."""
+    from orbatt_core import frames
+
+    def with_np_cross(r, v):
+        r, v = np.asarray(r, float), np.asarray(v, float)
+        rhat = r / np.linalg.norm(r)
+        h = np.cross(r, v)
+        hhat = h / np.linalg.norm(h)
+        return np.vstack((rhat, np.cross(hhat, rhat), hhat))
+    rng = np.random.default_rng(58)
+    for _ in range(5000):
+        r, v = tuple(rng.normal(0, 7e6, 3)), tuple(rng.normal(0, 7.5e3, 3))
+        got, want = frames.rsw_basis(r, v), with_np_cross(r, v)
+        assert got.tobytes() == want.tobytes() and got.shape == (3, 3) and got.dtype == want.dtype

@@ -182,3 +182,28 @@ def test_gauss_pairs_draw_what_random_gauss_draws():
     mean = sum(z) / len(z)
     var = sum((x - mean) ** 2 for x in z) / (len(z) - 1)
     assert abs(mean) < 4 / math.sqrt(len(z)) and abs(var - 1.0) < 0.02
+
+
+def test_the_sequence_is_its_definition_drawn_with_random_gauss_to_the_bit():
+    """ErrorSequence's written-out update against the definition, drawn one random.gauss at a time:
+    per update, channel and component w, n ~ N(0, 1); m = σ_m n at the first update, φ m + q n
+    after (φ = exp(−T/τ), q = σ_m √(1 − φ²)); e = bias + m + σ_w w."""
+    import random
+    chans = (N.ErrorChannel(0.1, 0.05, 300.0, (1e-3, -2e-3, 0.5)), N.ErrorChannel(2.0, 0.0, 1.0, (0.0, 0.0, 0.0)),
+             N.ErrorChannel(0.0, 1.5, 7.0, (0.2, 0.0, -0.1)))
+    period = 0.5
+    seq = N.ErrorSequence(chans, period, 4242)
+    rng = random.Random(4242)
+    m = [[0.0] * 3 for _ in chans]
+    for k in range(300):
+        want = []
+        for c, mc in zip(chans, m):
+            phi = math.exp(-period / c.markov_tau) if c.markov_sigma > 0.0 else 0.0
+            q = c.markov_sigma * math.sqrt(1.0 - phi * phi)
+            e = []
+            for j in range(3):
+                w, n = rng.gauss(0.0, 1.0), rng.gauss(0.0, 1.0)
+                mc[j] = c.markov_sigma * n if k == 0 else phi * mc[j] + q * n
+                e.append(c.bias[j] + mc[j] + c.white_sigma * w)
+            want.append(tuple(e))
+        assert seq.errors(k * period) == tuple(want)

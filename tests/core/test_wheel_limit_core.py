@@ -79,3 +79,42 @@ def test_scenario_limit_reaches_the_attitude_fmu_only_when_set():
     assert role_parameters(sc, "attitude")["wheel_speed_max"] == 600.0
     with pytest.raises(ScenarioError, match="attitude.wheel_speed0_rad_s.*faster than attitude.wheel_speed_max_rad_s"):
         load_scenario(coupled, ["attitude.wheel_speed_max_rad_s=50", "attitude.wheel_speed0_rad_s=[60.0, 0.0, 0.0]"])
+
+
+def _limit_reference(body, h_b, h_a, g_a, dt, speed_max):
+    """limit_wheel_torque's rule with wheel_speeds, body_rate, min and max (its written-out form's truth)."""
+    ws = att.wheel_speeds(body, h_a, att.body_rate(body, h_b, h_a))
+    out = []
+    for j in range(3):
+        g, room = g_a[j], body.wheel_inertia[j] / dt
+        if g > 0.0:
+            g = min(g, max(0.0, room * (speed_max - ws[j])))
+        elif g < 0.0:
+            g = max(g, min(0.0, room * (-speed_max - ws[j])))
+        out.append(g)
+    return tuple(out)
+
+
+@pytest.mark.parametrize("skew", [False, True])
+def test_written_out_limit_is_the_rule_to_the_bit(skew):
+    """Every branch (torque up, down, zero; wheel below, at, beyond the limit), equal to the bit."""
+    axes = np.array([[1.0, 0.0, 0.6], [0.0, 1.0, 0.6], [0.0, 0.0, 0.6]]) if skew else np.eye(3)
+    axes = axes / np.linalg.norm(axes, axis=0)
+    b = att.make_wheel_body(PAPER_INERTIA.tolist(), WHEEL_IS.tolist(), axes.tolist())
+    rng = np.random.default_rng(21)
+    cut = passed = 0
+    for i in range(3000):
+        speeds = tuple(float(x) for x in rng.uniform(-70.0, 70.0, 3))
+        if i % 10 == 0:
+            speeds = (60.0, -60.0, 0.0)                          # exactly at the limit
+        h_b, h_a = att.initial_momenta(b, tuple(float(x) for x in rng.normal(0, 0.01, 3)), speeds)
+        g = tuple(float(x) for x in rng.normal(0, 0.1, 3))
+        if i % 7 == 0:
+            g = (0.0, g[1], -0.0)
+        dt = float(rng.choice([0.5, 0.05, 3.0]))
+        got = att.limit_wheel_torque(b, h_b, h_a, g, dt, 60.0)
+        want = _limit_reference(b, h_b, h_a, g, dt, 60.0)
+        assert got == want and all(math.copysign(1, x) == math.copysign(1, y) for x, y in zip(got, want))
+        cut += sum(x != y for x, y in zip(got, g))
+        passed += sum(x == y for x, y in zip(got, g))
+    assert cut > 500 and passed > 500
