@@ -43,6 +43,7 @@ import ctypes
 import faulthandler
 import importlib
 import json
+import math
 import os
 import pickle
 import select
@@ -213,8 +214,10 @@ class _ForkedChild:
             left = deadline - time.monotonic()
             if left <= 0:
                 raise subprocess.TimeoutExpired(f"child {self.pid}", timeout)
-            if self._fd is not None:
-                select.select([self._fd], [], [], left)
+            if self._fd is not None:       # poll, not select: any fd number
+                p = select.poll()
+                p.register(self._fd, select.POLLIN)
+                p.poll(max(1, math.ceil(left * 1000.0)))
             else:                          # as subprocess.Popen.wait: sleeps growing to 50 ms
                 delay = min(delay * 2, left, 0.05)
                 time.sleep(delay)
@@ -234,43 +237,90 @@ class _ForkedChild:
         self.send_signal(signal.SIGKILL)
 
 
-def _fork_child(work: Path, request: dict[str, Any]) -> _ForkedChild:
-    """Fork the child of ``request`` (one thread only: see the module's notes)."""
-    for stream in (sys.stdout, sys.stderr):
+def _flush_all() -> None:
+    """Flush Python's standard streams (the current ones and the originals) and C's stdio, so that
+    nothing buffered before a fork is written by both processes."""
+    for stream in (sys.stdout, sys.stderr, sys.__stdout__, sys.__stderr__):
         with contextlib.suppress(Exception):
-            stream.flush()
-    pid = os.fork()
+            if stream is not None:
+                stream.flush()
+    with contextlib.suppress(Exception):
+        ctypes.CDLL(None).fflush(None)
+
+
+def _fork_child(work: Path, request: dict[str, Any]) -> _ForkedChild:
+    """Fork the child of ``request`` (one thread only: see the module's notes).
+
+    Every catchable signal is blocked from before the fork until the child has its own
+    handlers: one arriving in between (a terminal's Ctrl-C reaches the child too until its
+    ``setsid``) would otherwise run the parent's handler in the child and raise into the
+    parent's code there (its clean-up, its output folder)."""
+    _flush_all()
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, signal.valid_signals())
+    try:
+        pid = os.fork()
+    except BaseException:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        raise
     if pid:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
         return _ForkedChild(pid)
-    code = 1
+    code, interrupted = 1, False
     try:                                   # the child: never returns into the parent's code
         os.setsid()
         os.environ.update(TMPDIR=str(work), ORBATT_SUPERVISED="1")
         tempfile.tempdir = None            # gettempdir() reads TMPDIR again
         archive_state_after_fork()
         # the streams of a new process: file descriptors 1 and 2 (the parent's may be in-memory
-        # captures, e.g. pytest's); Python's fault handler only as the environment asks
+        # captures, e.g. pytest's); Python's fault handler only as the environment asks (a
+        # spawned child inherits the environment, not the parent's -X options)
         sys.stdout, sys.stderr = sys.__stdout__, sys.__stderr__
-        if faulthandler.is_enabled() and not (os.environ.get("PYTHONFAULTHANDLER") or "faulthandler" in sys._xoptions):
+        if faulthandler.is_enabled() and not os.environ.get("PYTHONFAULTHANDLER"):
             faulthandler.disable()
-        for num in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT, signal.SIGUSR1,
-                    signal.SIGUSR2, signal.SIGCHLD, signal.SIGALRM):
-            # what a new Python would have: an ignored signal stays ignored, a caught one is reset
-            if signal.getsignal(num) not in (signal.SIG_IGN, signal.SIG_DFL, None):
-                signal.signal(num, signal.default_int_handler if num == signal.SIGINT else signal.SIG_DFL)
-        if signal.getsignal(signal.SIGINT) == signal.SIG_DFL:
-            signal.signal(signal.SIGINT, signal.default_int_handler)
+        _reset_signal_handlers()
         _clear_exit_functions()            # the parent's are the parent's (they would remove its files)
-        code = _child_run(work, request)
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        try:
+            code = _child_run(work, request, exit_workaround=False)
+        except SystemExit as exc:          # as a new interpreter's exit: None 0, an int itself, else 1
+            code = _exit_status(exc)
+        except KeyboardInterrupt:          # outside the run's own handling: die by SIGINT, as Python does
+            interrupted = True
         _run_exit_functions()
     except BaseException:                  # a bug in the lines above: say it, exit 1
-        with contextlib.suppress(Exception):
+        with contextlib.suppress(BaseException):
             traceback.print_exc()
     finally:
-        for stream in (sys.stdout, sys.stderr):
-            with contextlib.suppress(Exception):
-                stream.flush()
+        with contextlib.suppress(BaseException):
+            _flush_all()
+        if interrupted:
+            with contextlib.suppress(BaseException):
+                signal.signal(signal.SIGINT, signal.SIG_DFL)
+                os.kill(os.getpid(), signal.SIGINT)
         os._exit(code)
+
+
+def _reset_signal_handlers() -> None:
+    """The signal handlers of a new Python: each one the parent set from Python back to the default
+    (SIGINT: KeyboardInterrupt), an ignored one kept ignored (as exec keeps it)."""
+    for num in signal.valid_signals():
+        with contextlib.suppress(OSError, ValueError):
+            handler = signal.getsignal(num)
+            if callable(handler) and handler is not signal.default_int_handler:
+                signal.signal(num, signal.default_int_handler if num == signal.SIGINT else signal.SIG_DFL)
+    if signal.getsignal(signal.SIGINT) == signal.SIG_DFL:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def _exit_status(exc: SystemExit) -> int:
+    """The exit status of an interpreter ended by ``exc`` (sys.exit's rules)."""
+    if exc.code is None:
+        return 0
+    if isinstance(exc.code, int):
+        return exc.code & 0xFF
+    with contextlib.suppress(Exception):
+        print(exc.code, file=sys.stderr)
+    return 1
 
 
 def _watch(proc: Union[subprocess.Popen[bytes], _ForkedChild], st: monitor.Status, fwd: _Forwarder,
@@ -475,20 +525,25 @@ def _run_exit_functions() -> None:
     run = getattr(atexit, "_run_exitfuncs", None)
     if run is not None:
         run()
-    else:
-        _release_pythonfmu_at_exit()
 
 
 def _drop_tracebacks(exc: BaseException) -> None:
-    """The error without its tracebacks (nor those of its causes): the parent needs its message, and
-    a traceback pickled by a process that installed tblib's pickling (dask.distributed does) is
-    unpickled into frames that keep the parent's objects alive."""
+    """The error without its tracebacks, nor those of the errors it carries (causes, contexts, an
+    ExceptionGroup's members): the parent needs the messages, and a traceback pickled by a process
+    that installed tblib's pickling (dask.distributed does) is unpickled into frames that keep the
+    parent's objects alive."""
     seen: set[int] = set()
-    e: Optional[BaseException] = exc
-    while e is not None and id(e) not in seen:
+    todo: list[BaseException] = [exc]
+    while todo:
+        e = todo.pop()
+        if id(e) in seen:
+            continue
         seen.add(id(e))
         e.__traceback__ = None
-        e = e.__cause__ or e.__context__
+        todo += [x for x in (e.__cause__, e.__context__) if x is not None]
+        members = getattr(e, "exceptions", None)        # an ExceptionGroup's (Python ≥ 3.11)
+        if isinstance(members, (tuple, list)):
+            todo += [x for x in members if isinstance(x, BaseException)]
 
 
 def _child_main(work_dir: str) -> int:
@@ -499,9 +554,14 @@ def _child_main(work_dir: str) -> int:
     return _child_run(work, req)
 
 
-def _child_run(work: Path, req: dict[str, Any]) -> int:
-    """The child's work: run ``req`` ({"target", "args", "kwargs"}), write result.pkl; the exit code."""
-    atexit.register(_release_pythonfmu_at_exit)
+def _child_run(work: Path, req: dict[str, Any], exit_workaround: bool = True) -> int:
+    """The child's work: run ``req`` ({"target", "args", "kwargs"}), write result.pkl; the exit code.
+
+    ``exit_workaround``: register pythonfmu's exit-time workaround (a spawned child, which exits
+    through C's exit handlers). A forked child ends by ``os._exit``, which runs none, so it needs
+    none, and must not touch FMU binaries its parent had loaded."""
+    if exit_workaround:
+        atexit.register(_release_pythonfmu_at_exit)
     with contextlib.suppress(Exception):      # die with the parent (Linux)
         ctypes.CDLL(None).prctl(1, signal.SIGKILL)    # PR_SET_PDEATHSIG
     monitor.activate(work / "status")

@@ -113,6 +113,11 @@ def test_substeps_are_equal_and_bounded():
 
 
 
+def _bits(x):
+    """Nested tuples of floats as their hex texts: equal only when every bit is (the sign of a zero too)."""
+    return tuple(_bits(v) for v in x) if isinstance(x, tuple) else float(x).hex()
+
+
 def _rk4_of_derivatives(body, s, hb, ha, g, ge, dt):
     """The RK4 step of attitude.derivatives, written plainly (h_a advanced exactly: ḣ_a = g)."""
     def along(x, k, c):
@@ -140,7 +145,7 @@ def test_rk4_step_is_the_rk4_of_derivatives_to_the_bit(axes):
         s, hb, ha, g, ge = (tuple(float(x) for x in rng.uniform(-0.7, 0.7, 3)) for _ in range(5))
         dt = float(rng.choice([0.5, 0.1, 3.7, 60.0]))
         want, switch = _rk4_of_derivatives(body, s, hb, ha, g, ge, dt)
-        assert attitude.rk4_step(body, s, hb, ha, g, ge, dt) == want
+        assert _bits(attitude.rk4_step(body, s, hb, ha, g, ge, dt)) == _bits(want)
         switched += switch
     assert 100 < switched < 2900
 # ------------------------------------------------------------------ bad input

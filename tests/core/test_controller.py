@@ -144,9 +144,19 @@ def test_written_out_law_is_the_composed_one_to_the_bit(A):
         args = (body, 0.5, 5.0, sigma, omega, h_b, sigma_ref, (0.0, 0.0, 0.0), g_e,
                 [0.0, 0.05, 1e-4][i % 3], i % 2 == 0, [0.0, 12.5][i % 4 // 2], [1.0, 1.2][i % 3 // 2])
         got, want = lyapunov_control(*args), lyapunov_control_parts(*args)
-        assert got == want and type(got) is type(want)
+        assert _bits(got) == _bits(want) and type(got) is type(want)
         a, b = 1.0 - rr, 1.0 - q         # the unswitched σ_B/R's norm: > 1 means to_short switched it
         raw = [(a * s - b * r) for s, r in zip(sigma, sigma_ref)]
         shorted += abs(den) >= 1e-8 and sum(x * x for x in want.sigma_err) < sum(
             (x + 2.0 * c) ** 2 for x, c in zip(raw, np.cross(sigma, sigma_ref))) / den ** 2 - 1e-12
     assert branch >= 40 and shorted > 100
+    # torques whose sum overflows while each is finite: handed to finish_control, which goes on
+    big = (0.0, 0.0, 0.0), (1e308, 1e308, 1e308), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    args = (body, 0.5, 1.0, (0.1, 0.0, 0.0), big[1], big[0], big[2], (0.0,) * 3, (0.0,) * 3, 0.05, True)
+    got, want = lyapunov_control(*args), lyapunov_control_parts(*args)
+    assert _bits(got) == _bits(want) and all(math.isfinite(x) for x in got.wheel_torque)
+
+
+def _bits(x):
+    """Nested tuples of floats as their hex texts: equal only when every bit is (the sign of a zero too)."""
+    return tuple(_bits(v) for v in x) if isinstance(x, tuple) else float(x).hex()

@@ -1,6 +1,8 @@
 """The supervised child's start (master.engine.supervise.run_in_child): forked from a one-thread
 process, spawned (``python -m master.engine.supervise``) otherwise, and the same child either way."""
 import atexit
+import builtins
+import io
 import json
 import os
 import signal
@@ -39,16 +41,24 @@ def _probe(start):
 @pytest.mark.parametrize("start", ["fork", "spawn"])
 def test_the_child_is_a_new_supervised_process_in_its_own_folder_and_session(start, monkeypatch, tmp_path):
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))    # the parent's cached choice
-    seen = _probe(start)
+    monkeypatch.setattr(sys, "stderr", io.StringIO())          # the parent's stderr in memory
+    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1)}
+    try:
+        for s in old:                                          # the parent's own handlers
+            signal.signal(s, lambda *a: None)
+        seen = _probe(start)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
     assert seen["pid"] != os.getpid() and seen["own_session"] and seen["supervised"] == "1"
     tmp = Path(seen["tmp"])
     assert seen["tmpdir_env"] == seen["tmp"] and tmp.parent == tmp_path and tmp.name.startswith("orbatt_fmu_")
     assert not tmp.exists()                      # the parent removed the child's folder
-    assert seen["sigint"] == "default_int_handler" and seen["sigterm"] == "SIG_DFL"
+    assert seen["sigint"] == "default_int_handler" and seen["sigterm"] == "SIG_DFL" and seen["sigusr1"] == "SIG_DFL"
     assert seen["stderr_fd"] == 2
     assert seen["has_marker"] is (start == "fork")
-    # the child's exit functions are its own: pythonfmu's workaround and the extraction clean-up
-    assert 1 <= seen["exit_functions"] <= 2
+    # the child's exit functions are its own: the extraction clean-up, and (spawned) pythonfmu's workaround
+    assert seen["exit_functions"] <= (1 if start == "fork" else 2)
 
 
 def test_auto_forks_in_a_one_thread_process_and_spawns_from_a_process_with_threads(monkeypatch):
@@ -87,12 +97,34 @@ def test_the_parents_exit_functions_do_not_run_in_a_forked_child(tmp_path):
         atexit.unregister(parent_exit)
 
 
+def _carried(exc):
+    """The error and every error it carries (cause, context, an ExceptionGroup's members)."""
+    out, todo = [], [exc]
+    while todo:
+        e = todo.pop()
+        if e is not None and all(e is not x for x in out):
+            out.append(e)
+            todo += [e.__cause__, e.__context__, *getattr(e, "exceptions", ())]
+    return out
+
+
 @pytest.mark.parametrize("start", ["fork", "spawn"])
-def test_an_error_in_the_child_arrives_as_its_message_without_a_traceback(start):
-    pytest.importorskip("tblib.pickling_support").install()   # as dask.distributed does
+def test_an_error_in_the_child_arrives_as_its_messages_without_any_traceback(start):
+    pytest.importorskip("tblib.pickling_support")
+    if not hasattr(builtins, "ExceptionGroup"):
+        pytest.skip("ExceptionGroup: Python >= 3.11")
     end = supervise.run_in_child("child_probe:fail", ("deliberate",), start=start)
     assert end.how == "error" and isinstance(end.error, OrbattError) and str(end.error) == "deliberate"
-    assert end.error.__traceback__ is None
+    carried = _carried(end.error)
+    assert sorted(type(e).__name__ for e in carried) == ["ExceptionGroup", "OrbattError", "RuntimeError", "ValueError"]
+    assert all(e.__traceback__ is None for e in carried)
+
+
+@pytest.mark.parametrize("start", ["fork", "spawn"])
+@pytest.mark.parametrize("code, status", [(5, 5), (None, 0), ("a message", 1)])
+def test_system_exit_in_the_child_gives_the_exit_status_a_new_python_gives(start, code, status):
+    end = supervise.run_in_child("child_probe:exit_by_system_exit", (code,), start=start)
+    assert end.returncode == status
 
 
 @pytest.mark.parametrize("start", ["fork", "spawn"])
