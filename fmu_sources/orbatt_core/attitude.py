@@ -312,21 +312,11 @@ def limit_wheel_torque(body: WheelBody, h_b: VecLike, h_a: VecLike, g_a: VecLike
     speed_max : float
         [rad/s] largest wheel speed relative to the body, > 0.
     """
-    # ω_s = I_s⁻¹ h_a − Aᵀω with ω = J⁻¹(h_B − A h_a): wheel_speeds(body_rate) written out (it runs
-    # before every substep of a run with a limit), the same operations in the same order
-    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = body.axis
-    (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = body.Jinv
-    c0, c1, c2 = h_a
-    x0 = h_b[0] - (a00 * c0 + a01 * c1 + a02 * c2)
-    x1 = h_b[1] - (a10 * c0 + a11 * c1 + a12 * c2)
-    x2 = h_b[2] - (a20 * c0 + a21 * c1 + a22 * c2)
-    w0 = j00 * x0 + j01 * x1 + j02 * x2
-    w1 = j10 * x0 + j11 * x1 + j12 * x2
-    w2 = j20 * x0 + j21 * x1 + j22 * x2
+    ws = wheel_speeds(body, h_a, body_rate(body, h_b, h_a))
     i0, i1, i2 = body.wheel_inertia
-    return (_cut(g_a[0], i0 / dt, speed_max, c0 / i0 - (a00 * w0 + a10 * w1 + a20 * w2)),
-            _cut(g_a[1], i1 / dt, speed_max, c1 / i1 - (a01 * w0 + a11 * w1 + a21 * w2)),
-            _cut(g_a[2], i2 / dt, speed_max, c2 / i2 - (a02 * w0 + a12 * w1 + a22 * w2)))
+    return (_cut(g_a[0], i0 / dt, speed_max, ws[0]),
+            _cut(g_a[1], i1 / dt, speed_max, ws[1]),
+            _cut(g_a[2], i2 / dt, speed_max, ws[2]))
 
 
 def _cut(g: float, room: float, speed_max: float, speed: float) -> float:

@@ -14,7 +14,7 @@ from typing import Sequence
 import numpy as np
 
 from .errors import NonEllipticOrbitError
-from .vec import VecLike
+from .vec import VecLike, cross
 
 
 def coe2rv(el: Sequence[float], mu: float) -> tuple[np.ndarray, np.ndarray]:
@@ -60,21 +60,16 @@ def rsw_basis(r: VecLike, v: VecLike) -> np.ndarray:
 
     r̂ = r/|r|, ĥ = (r×v)/|r×v|, θ̂ = ĥ×r̂ (radial, along-track, cross-track;
     SPEC §1). ``rsw_basis(r, v) @ x_N`` gives the O-frame components of x.
-    The cross products are :func:`_cross` (the products and differences of
-    ``np.cross``, without its cost per call: results.csv takes one per orbit row).
+    The cross products are :func:`~orbatt_core.vec.cross` on plain floats (the products and
+    differences of ``np.cross``, without its cost per call: results.csv takes one per orbit row).
     """
     r = np.asarray(r, dtype=float)
     v = np.asarray(v, dtype=float)
     rhat = r / np.linalg.norm(r)
-    h = np.array(_cross(r.tolist(), v.tolist()))
+    h = np.array(cross(r.tolist(), v.tolist()))
     hhat = h / np.linalg.norm(h)
-    that = np.array(_cross(hhat.tolist(), rhat.tolist()))
+    that = np.array(cross(hhat.tolist(), rhat.tolist()))
     return np.array((rhat, that, hhat))
-
-
-def _cross(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float]:
-    """a × b of two 3-vectors of floats: ``np.cross``'s arithmetic (a₁b₂ − a₂b₁, ...), in plain floats."""
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
 def relative_position_rsw(r_chaser: VecLike, r_target: VecLike, v_target: VecLike) -> np.ndarray:
