@@ -15,7 +15,8 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from .api import Run, SpacecraftResults, run
 
-__version__ = "0.1.0"
+#: the one version source (pyproject.toml reads it: [tool.setuptools.dynamic])
+__version__ = "0.2.0"
 __all__ = ["Run", "SpacecraftResults", "run", "__version__"]
 
 

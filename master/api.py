@@ -241,7 +241,7 @@ def _pandas() -> Any:
         # optional: orbatt never requires pandas (the results are NumPy arrays without it)
         import pandas
     except ImportError:
-        raise ImportError("pandas is not installed (pip install pandas); without it use .results "
+        raise ImportError("pandas is not installed (pip install 'orbatt[api]'); without it use .results "
                           "and .events, NumPy structured arrays") from None
     return pandas
 

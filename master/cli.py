@@ -1,6 +1,8 @@
 """``orbatt`` — the project's one command line tool.
 
-    orbatt build                      build fmus/*.fmu from fmu_sources/
+    orbatt scenarios                  list the shipped scenarios (and campaigns)
+    orbatt init NAME [PATH]           copy a shipped scenario or campaign to edit
+    orbatt build [--out DIR]          build the FMUs (a checkout's fmus/, else the user's cache, or DIR)
     orbatt run SCENARIO [options]     run a scenario, write CSV, manifest, figures
     orbatt plot OUT_DIR               (re)draw the figures of a finished run
     orbatt compare RUN_A RUN_B [...]  two or more run folders side by side (table, CSV, figures)
@@ -27,13 +29,13 @@ from orbatt_core import CoreError
 from orbatt_core.interfaces import ROLES
 
 from .api import execute, load, parse_fmu_overrides, resolve_scenario
-from .campaign.cluster import apply_tls_options
-from .campaign.sweep import run_sweep
 from .config.formation import check_chaser_name
+from .config.locate import campaign_dir, find_campaign, known_campaigns, known_scenarios, scenario_dir
 from .config.mission import Mission, write_pinned_scenario
 from .config.sections import ALGORITHMS
 from .errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED, EXIT_USAGE, OrbattError, Terminated
-from .fmi.build import MODELS, ROOT, build_all, compile_bytecode
+from . import __version__
+from .fmi.build import MODELS, build_all, compile_bytecode, fmu_dir
 from .fmi.exchange import library
 from .output.campaign_plots import MACHINE_METRICS
 from .output.compare import default_out, read_runs, write_compare
@@ -43,9 +45,61 @@ from .output.plots import check_run_folder, plot_run
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
-    build_all(models=args.models or MODELS, force=args.force)
+    """``orbatt build``: the FMUs into --out DIR (replacing only FMUs orbatt wrote there), else into
+    the checkout's fmus/ or the user's cache; then the master's exchange library and bytecode."""
+    unknown = [m for m in args.models if m not in MODELS]
+    if unknown:
+        raise OrbattError(f"no model {', '.join(unknown)} (models: {', '.join(MODELS)})")
+    dest = Path(args.out) if args.out else fmu_dir()
+    if args.out and dest.exists() and not dest.is_dir():
+        raise OrbattError(f"--out {args.out}: exists and is not a folder")
+    build_all(dest=dest, models=args.models or MODELS, force=args.force, replace_changed=not args.out)
+    if args.out:
+        return 0
     print(f"master's FMI exchange: {library()[1]}")
     compile_bytecode()
+    return 0
+
+
+def _description(path: Path) -> str:
+    """The ``description`` of a scenario or campaign file (empty when it has none or cannot be read)."""
+    from .config.scenario import tomllib
+    try:
+        value = tomllib.loads(path.read_text(encoding="utf-8")).get("description", "")
+    except Exception:     # a shipped file is valid; a damaged installation only loses its description
+        return ""
+    return str(value)
+
+
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    """``orbatt scenarios``: each shipped scenario (with --campaigns: each campaign), one line each."""
+    folder, names = (campaign_dir(), known_campaigns()) if args.campaigns else (scenario_dir(), known_scenarios())
+    width = max((len(n) for n in names), default=0)
+    for n in names:
+        print(f"{n:{width}s}  {_description(folder / f'{n}.toml')}".rstrip())
+    return 0
+
+
+def _cmd_init(args: argparse.Namespace) -> int:
+    """``orbatt init NAME [PATH]``: a copy of a shipped scenario (or campaign) to edit; never overwrites."""
+    if args.name in known_scenarios():
+        src = scenario_dir() / f"{args.name}.toml"
+    elif args.name in known_campaigns():
+        src = campaign_dir() / f"{args.name}.toml"
+    else:
+        raise OrbattError(f"init {args.name}: not a shipped scenario or campaign (scenarios: "
+                          f"{', '.join(known_scenarios())}; campaigns: {', '.join(known_campaigns())})")
+    dest = Path(args.path) if args.path else Path(f"{args.name}.toml")
+    if dest.is_dir():
+        dest = dest / f"{args.name}.toml"
+    if dest.exists() or dest.is_symlink():
+        raise OrbattError(f"init: {dest} exists; it is never overwritten (give another PATH)")
+    if dest.suffix != ".toml":
+        raise OrbattError(f"init: {dest}: a scenario file ends in .toml")
+    data = src.read_bytes()
+    with open(dest, "xb") as f:       # x: never replaces a file made in between
+        f.write(data)
+    print(f"wrote {dest} (a copy of {args.name}); run it with: orbatt run {dest}")
     return 0
 
 
@@ -222,10 +276,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.workers is not None and not 1 <= args.workers <= cap:
         raise OrbattError(f"--workers {args.workers}: must be between 1 and {cap} (4 x the {os.cpu_count()} "
                           f"CPUs of this machine); use --scheduler for a larger cluster")
-    camp = Path(args.campaign)
-    for cand in (ROOT / "campaigns" / args.campaign, ROOT / "campaigns" / f"{args.campaign}.toml"):
-        if not camp.is_file() and cand.is_file():
-            camp = cand
+    from .campaign.cluster import apply_tls_options
+    from .campaign.sweep import run_sweep
+    camp = find_campaign(args.campaign) or Path(args.campaign)
     out = Path(args.out) if args.out else Path("out") / camp.stem
     apply_tls_options(args.scheduler, args.tls_ca_file, args.tls_cert, args.tls_key)
     res = run_sweep(camp, out, workers=args.workers, scheduler=args.scheduler,
@@ -282,7 +335,9 @@ def make_parser() -> argparse.ArgumentParser:
         description="Coupled orbit and attitude control of spacecraft as a co-simulation of "
                     "FMI 2.0 FMUs (Lennox 2003). Start with: orbatt run paper_coupled",
         formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="Scenarios are TOML files; see scenarios/ and the README.")
+        epilog="Scenarios are TOML files: `orbatt scenarios` lists the shipped ones, `orbatt init NAME` "
+               "copies one to edit. Docs: docs/README.md of the source, or the README.")
+    p.add_argument("--version", action="version", version=f"orbatt {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     add = sub.add_parser
 
@@ -291,6 +346,8 @@ def make_parser() -> argparse.ArgumentParser:
         sp.set_defaults(_parser=sp)
         return sp
     sub.add_parser = add_parser      # type: ignore[method-assign]
+    _add_scenarios(sub)
+    _add_init(sub)
     _add_build(sub)
     _add_run(sub)
     _add_plot(sub)
@@ -301,13 +358,38 @@ def make_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _add_scenarios(sub: "argparse._SubParsersAction[_Parser]") -> None:
+    """The ``orbatt scenarios`` sub-command."""
+    sc = sub.add_parser("scenarios", help="list the shipped scenarios, one line each (--campaigns: the campaigns)",
+                        description="List the scenarios shipped with orbatt, one line each: the name to give "
+                                    "`orbatt run` and `orbatt init`, and what it simulates.")
+    sc.add_argument("--campaigns", action="store_true", help="list the shipped campaigns (orbatt sweep) instead")
+    sc.set_defaults(func=_cmd_scenarios)
+
+
+def _add_init(sub: "argparse._SubParsersAction[_Parser]") -> None:
+    """The ``orbatt init`` sub-command."""
+    i = sub.add_parser("init", help="copy a shipped scenario (or campaign) as a starting point to edit",
+                       description="Copy the shipped scenario or campaign NAME to PATH (default: ./NAME.toml; "
+                                   "a folder: PATH/NAME.toml) to edit. An existing file is never overwritten. "
+                                   "A scenario's [fmus] paths are relative to its own file.")
+    i.add_argument("name", metavar="NAME", help="a shipped scenario or campaign (see `orbatt scenarios`)")
+    i.add_argument("path", metavar="PATH", nargs="?", help="the new file (default: ./NAME.toml)")
+    i.set_defaults(func=_cmd_init)
+
+
 def _add_build(sub: "argparse._SubParsersAction[_Parser]") -> None:
     """The ``orbatt build`` sub-command."""
-    b = sub.add_parser("build", help="build fmus/<Model>.fmu from fmu_sources/ (only what changed)",
-                       description="Build the FMUs fmus/<Model>.fmu from fmu_sources/ with pythonfmu; "
-                                   "an FMU whose sources did not change is left as it is. Also compiles "
-                                   "the master's exchange library and the sources' bytecode.")
+    b = sub.add_parser("build", help="build the FMUs (only what changed); --out DIR: into a folder for other tools",
+                       description="Build the project's FMUs from their sources with pythonfmu; an FMU whose "
+                                   "sources did not change is left as it is. Without --out they go where "
+                                   "`orbatt run` takes them: a source checkout's fmus/, else the user's cache "
+                                   "($ORBATT_CACHE, else ~/.cache/orbatt; $ORBATT_FMU_DIR overrides both); this "
+                                   "also compiles the master's exchange library. --out DIR writes <Model>.fmu "
+                                   "(and its <Model>.fmu.sha256 stamp) into DIR, to take into other FMI tools.")
     b.add_argument("models", nargs="*", help="models to build (default: all)")
+    b.add_argument("--out", metavar="DIR", help="write the FMUs into DIR (created if missing); an FMU there "
+                   "that orbatt did not write, or that was changed since, is not replaced without --force")
     b.add_argument("--force", action="store_true", help="rebuild even when up to date")
     b.set_defaults(func=_cmd_build)
 
@@ -315,8 +397,8 @@ def _add_build(sub: "argparse._SubParsersAction[_Parser]") -> None:
 def _add_run(sub: "argparse._SubParsersAction[_Parser]") -> None:
     """The ``orbatt run`` sub-command."""
     r = sub.add_parser("run", help="run a scenario and write results.csv, events.csv, manifest.json and figures",
-                       description="Run a scenario. SCENARIO is a TOML file or the name of one in scenarios/ "
-                                   "(e.g. paper_coupled).")
+                       description="Run a scenario. SCENARIO is a TOML file or the name of a shipped one "
+                                   "(e.g. paper_coupled; `orbatt scenarios` lists them).")
     r.add_argument("scenario", metavar="SCENARIO")
     r.add_argument("--out", metavar="DIR", help="output folder (default: out/<scenario>)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -399,7 +481,8 @@ def _add_sweep(sub: "argparse._SubParsersAction[_Parser]") -> None:
                                     "Writes OUT/runs.csv (one row per sample, as each finishes), "
                                     "OUT/summary.csv, OUT/plots/ and OUT/runs/<index>/. Rerunning into the "
                                     "same OUT skips the samples already finished.")
-    sw.add_argument("campaign", metavar="CAMPAIGN", help="campaign TOML file")
+    sw.add_argument("campaign", metavar="CAMPAIGN", help="campaign TOML file, or the name of a shipped one "
+                    "(`orbatt scenarios --campaigns`)")
     sw.add_argument("--out", metavar="DIR", help="output folder (default: out/<campaign>)")
     sw.add_argument("--workers", type=int, metavar="N",
                     help="worker processes of the local cluster (default: the number of CPUs)")
@@ -469,6 +552,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except Terminated:
         print("orbatt: terminated (SIGTERM); results written so far are kept", file=sys.stderr)
         return EXIT_TERMINATED
+    except BrokenPipeError:      # stdout closed early (orbatt scenarios | head): nothing more to say
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except OSError as exc:       # a file or folder the user named cannot be read or written
         name = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
         print(f"orbatt: error: {name}{exc.strerror or exc}", file=sys.stderr)

@@ -52,3 +52,26 @@ class OrbattWarning(UserWarning):
 class Terminated(BaseException):
     """The process received SIGTERM (raised by the handler :func:`master.engine.supervise`
     installs, so that a run can write its manifest before it ends with exit code 143)."""
+
+
+class MissingExtra(OrbattError):
+    """A command needs an optional dependency that is not installed (an extra of orbatt's)."""
+
+
+#: extra -> (the module whose import tells it is installed, what needs it)
+EXTRAS = {"sweep": ("distributed", "Dask, for campaigns (orbatt sweep)"),
+          "api": ("pandas", "pandas, for the Python API's DataFrames"),
+          "interop": ("ecospy", "the other FMI masters ecos and libcosim")}
+
+
+def require_extra(extra: str, what: str, module: "str | None" = None) -> None:
+    """Raise MissingExtra, one line, when ``module`` (default: the extra's, :data:`EXTRAS`) cannot
+    be imported: ``what`` needs it, and the line names the extra that installs it."""
+    import importlib.util
+    mod = module or EXTRAS[extra][0]
+    try:
+        found = importlib.util.find_spec(mod) is not None
+    except (ImportError, ValueError):
+        found = False
+    if not found:
+        raise MissingExtra(f"{what} needs {mod}, which is not installed: pip install 'orbatt[{extra}]'")

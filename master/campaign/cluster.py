@@ -23,7 +23,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Optional
 
-from ..errors import CampaignError
+from ..errors import CampaignError, require_extra
 
 if TYPE_CHECKING:
     from distributed import Client
@@ -81,10 +81,11 @@ def apply_tls_options(scheduler: Optional[str], tls_ca_file: Optional[str] = Non
     CampaignError
         Options given without a ``tls://`` scheduler, or only some of them.
     """
-    import dask
     given = {k: v for k, v in (("tls_ca_file", tls_ca_file), ("tls_cert", tls_cert), ("tls_key", tls_key)) if v}
     if not given:
         return
+    require_extra("sweep", "orbatt sweep --tls-*")
+    import dask
     opts = "/".join(TLS_OPTIONS[k][0] for k in given)
     if not scheduler:
         raise CampaignError(f"{opts}: TLS options need --scheduler tls://HOST:PORT (the local cluster "

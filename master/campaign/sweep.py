@@ -45,7 +45,7 @@ from ..config.mission import Mission
 from ..config.scenario import DEFAULT_FMUS, Scenario
 from ..config.sections import end_time, target_period
 from ..engine.supervise import run_mission_supervised
-from ..errors import CampaignError, OrbattError
+from ..errors import CampaignError, OrbattError, require_extra
 from ..fmi import build as build_mod
 from ..fmi.resolve import resolve_fmu
 from ..output.campaign_plots import Row, finite_float, plot_campaign
@@ -167,12 +167,12 @@ def fmu_problems(specs: Iterable[str]) -> list[str]:
     for spec in sorted(set(specs)):
         if spec.endswith(".fmu"):
             continue
-        fmu, stamp = fmu_dir / f"{spec}.fmu", fmu_dir / f"{spec}.fmu.sha256"
-        if not fmu.is_file():
-            problems.append(f"{fmu} missing")
-        elif (build_mod.SOURCES / f"{spec}.py").is_file() and (
-                not stamp.is_file() or stamp.read_text().strip() != build_mod.source_hash(spec)):
-            problems.append(f"{fmu} out of date with its sources")
+        if (build_mod.SOURCES / f"{spec}.py").is_file():
+            state = build_mod.built_state(spec, fmu_dir)
+            if state is not None:
+                problems.append(f"{fmu_dir / f'{spec}.fmu'} {state}")
+        elif not (fmu_dir / f"{spec}.fmu").is_file():
+            problems.append(f"{fmu_dir / f'{spec}.fmu'} missing")
     return problems
 
 
@@ -523,6 +523,8 @@ def run_sweep(campaign: Union[str, Path, Campaign], out_dir: Union[str, Path], w
     and the paths written. KeyboardInterrupt is re-raised after the cluster is closed.
     """
     t_start = time.perf_counter()
+    if client is None:
+        require_extra("sweep", "a campaign (orbatt sweep)")
     camp = campaign if isinstance(campaign, Campaign) else load_campaign(campaign)
     camp = with_cli_options(camp, samples, overrides)
     early = None

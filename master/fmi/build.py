@@ -3,8 +3,13 @@
 Each FMU ships its slave script plus the ``orbatt_core`` and ``orbatt_fmi``
 packages as pythonfmu project files, ``orbatt_core`` without the modules of
 ``orbatt_core.MASTER_ONLY`` (the master's NumPy code): what an FMU ships uses
-only the standard library. A build is skipped when a stamp next to the FMU
-records the same SHA-256 of all inputs.
+only the standard library. A build is skipped when the stamp next to the FMU
+(``<Model>.fmu.sha256``) records the SHA-256 of all its inputs and the SHA-256 the FMU
+file still has; an FMU changed after it was built is built again, with a warning.
+
+Where: a checkout builds into its ``fmus/``; an installed orbatt into the user's cache
+(:mod:`master.fmi.cache`); ``ORBATT_FMU_DIR`` overrides both; ``orbatt build --out DIR``
+writes the FMUs into a folder of the user's, replacing only FMUs it wrote there itself.
 
 On Linux the FMU's ``binaries/linux64/<Model>.so`` is then our life-cycle library
 (``fmu_sources/native/lifecycle.c``, compiled here with the system C compiler), which
@@ -29,18 +34,33 @@ from pathlib import Path
 from orbatt_core import MASTER_ONLY
 from orbatt_core.interfaces import MODELS as REGISTRY
 
+from ..config.locate import checkout, package_folder, shipped
 from ..errors import BuildError
+from .cache import file_sha256, fmu_cache_dir
 from .ccompiler import compile_shared
 from .fmu_docs import markdown, write_docs
 
-ROOT = Path(__file__).resolve().parents[2]
-SOURCES = ROOT / "fmu_sources"
-FMU_DIR = ROOT / "fmus"
+#: the source checkout this master runs from, or None for an installed orbatt
+ROOT = checkout()
+#: the slave scripts and native/ (the checkout's fmu_sources/, or the installed package data)
+SOURCES = shipped("fmu_sources")
+#: the checkout's FMU folder (None for an installed orbatt, whose FMUs are in the user's cache)
+FMU_DIR = ROOT / "fmus" if ROOT is not None else None
+#: overrides where project models' FMUs are built and read
+FMU_DIR_ENV = "ORBATT_FMU_DIR"
 
 
 def fmu_dir():
-    """Where project models' FMUs are: ``ORBATT_FMU_DIR`` if set, else the project's ``fmus/``."""
-    return Path(os.environ.get("ORBATT_FMU_DIR", FMU_DIR))
+    """Where project models' FMUs are: ``ORBATT_FMU_DIR`` if set; else the checkout's ``fmus/``;
+    else, for an installed orbatt, the user's cache (:func:`master.fmi.cache.fmu_cache_dir`,
+    created private; BuildError when it is not this user's alone)."""
+    if os.environ.get(FMU_DIR_ENV):
+        return Path(os.environ[FMU_DIR_ENV]).expanduser()
+    if FMU_DIR is not None:
+        return FMU_DIR
+    return fmu_cache_dir()
+
+
 PROJECT_PACKAGES = ("orbatt_core", "orbatt_fmi")
 NATIVE_SOURCE = Path("native") / "lifecycle.c"      # under fmu_sources/
 EXPORT_LIBRARY = "libpythonfmu-export.so"          # name lifecycle.c loads from its own folder
@@ -58,12 +78,19 @@ def _shipped(pkg, path):
                 and path.parent.name == "orbatt_core")
 
 
+def _package_source(pkg, sources):
+    """The folder of project package ``pkg`` for a build from ``sources``: ``sources/pkg`` when it
+    has one (a checkout's fmu_sources/, a copy of it), else the installed package's."""
+    inside = Path(sources) / pkg
+    return inside if inside.is_dir() else package_folder(pkg)
+
+
 def _stage_packages(sources, tmp):
     """The project packages as pythonfmu project folders: ``orbatt_core`` copied into ``tmp``
     without its MASTER_ONLY modules (and without caches), ``orbatt_fmi`` as it is."""
     out = []
     for pkg in PROJECT_PACKAGES:
-        src = Path(sources) / pkg
+        src = _package_source(pkg, sources)
         if pkg == "orbatt_core":
             dst = Path(tmp) / pkg
             shutil.copytree(src, dst, ignore=lambda folder, names: [
@@ -76,7 +103,7 @@ def _stage_packages(sources, tmp):
 def _inputs(model, sources):
     files = [sources / f"{model}.py", Path(__file__).parent / "fmu_docs.py"]
     for pkg in PROJECT_PACKAGES:
-        files += sorted(p for p in (sources / pkg).rglob("*.py") if _shipped(pkg, p))
+        files += sorted(p for p in _package_source(pkg, sources).rglob("*.py") if _shipped(pkg, p))
     if _wraps_linux_binary():
         files.append(sources / NATIVE_SOURCE)
     return files
@@ -149,35 +176,86 @@ def _ship_lifecycle(fmu, model, library, extra=None):
     os.replace(tmp, fmu)
 
 
-def source_hash(model, sources=SOURCES):
+def source_hash(model, sources=None):
     """SHA-256 over the slave script and every project file shipped with it."""
     import pythonfmu                # pythonfmu: loaded by the build and its hash only, not by a run
     h = hashlib.sha256(f"pythonfmu {pythonfmu.__version__}\n".encode())
     if _wraps_linux_binary():            # the build interpreter it records (resources/)
         h.update(python_record())
-    for f in _inputs(model, sources):
+    for f in _inputs(model, Path(sources) if sources is not None else SOURCES):
         h.update(f.name.encode())
         h.update(f.read_bytes())
     return h.hexdigest()
 
 
-def build_fmu(model, dest=FMU_DIR, sources=SOURCES, force=False):
-    """Build ``dest/<model>.fmu``; return (path, built) with built False when up to date."""
+def read_stamp(stamp):
+    """(source SHA-256, FMU SHA-256) that ``<Model>.fmu.sha256`` records, or None when the file is
+    missing or not one that orbatt build wrote (an older stamp without the FMU's SHA-256 is None)."""
+    try:
+        lines = Path(stamp).read_text(encoding="utf-8").split()
+    except (OSError, UnicodeDecodeError):
+        return None
+    if len(lines) == 3 and lines[1] == "fmu-sha256" and all(len(x) == 64 for x in lines[::2]):
+        return lines[0], lines[2]
+    return None
+
+
+def write_stamp(stamp, source_digest, fmu_digest):
+    """Record, beside an FMU, the SHA-256 of its sources and of the FMU file itself."""
+    Path(stamp).write_text(f"{source_digest}\nfmu-sha256 {fmu_digest}\n", encoding="utf-8")
+
+
+def built_state(model, dest, sources=None):
+    """Why ``dest/<model>.fmu`` cannot be used as built (None when it can): 'missing', 'out of date
+    with its sources', 'not written by orbatt build' (no stamp) or 'changed since orbatt built it'
+    (its SHA-256 is not the one recorded when it was built)."""
+    fmu, stamp = Path(dest) / f"{model}.fmu", Path(dest) / f"{model}.fmu.sha256"
+    if not fmu.is_file():
+        return "missing"
+    rec = read_stamp(stamp)
+    if rec is None:
+        return "not written by orbatt build"
+    if rec[1] != file_sha256(fmu):
+        return "changed since orbatt built it"
+    if rec[0] != source_hash(model, Path(sources) if sources is not None else SOURCES):
+        return "out of date with its sources"
+    return None
+
+
+def build_fmu(model, dest=None, sources=None, force=False, replace_changed=True, warn=None):
+    """Build ``dest/<model>.fmu`` (default :func:`fmu_dir`); return (path, built), built False when up to date.
+
+    Up to date means that the stamp beside it records the SHA-256 of the current sources and
+    the SHA-256 the FMU file has now. An FMU whose file changed after it was built (or that has
+    no stamp) is rebuilt with a warning (``warn``, default: a line on stderr) when
+    ``replace_changed`` (orbatt's own folders: fmus/, the cache), and refused with BuildError
+    otherwise (a user's folder, ``orbatt build --out``: the file is theirs; ``force`` replaces it).
+    """
     from pythonfmu.builder import FmuBuilder     # pythonfmu: loaded when an FMU is built only
 
-    dest = Path(dest)
+    dest = Path(dest) if dest is not None else fmu_dir()
+    sources = Path(sources) if sources is not None else SOURCES
     dest.mkdir(parents=True, exist_ok=True)
-    script = Path(sources) / f"{model}.py"
+    script = sources / f"{model}.py"
     if not script.is_file():
         raise BuildError(f"no slave script {script} for model {model}")
     fmu = dest / f"{model}.fmu"
     stamp = dest / f"{model}.fmu.sha256"
-    digest = source_hash(model, Path(sources))
-    if not force and fmu.is_file() and stamp.is_file() and stamp.read_text().strip() == digest:
-        return fmu, False
+    digest = source_hash(model, sources)
+    if fmu.is_file() and not force:
+        rec = read_stamp(stamp)
+        actual = file_sha256(fmu)
+        if rec is not None and rec == (digest, actual):
+            return fmu, False
+        if rec is None or rec[1] != actual:
+            why = "has no stamp of orbatt build" if rec is None else \
+                f"changed since orbatt built it (SHA-256 {actual[:16]}..., recorded {rec[1][:16]}...)"
+            if not replace_changed:
+                raise BuildError(f"{fmu}: {why}; not replaced (remove it, or pass --force to replace it)")
+            (warn or _warn)(f"{fmu}: {why}; building it again")
     logging.getLogger("pythonfmu").setLevel(logging.WARNING)
     # compiled first: a missing compiler leaves no half-built FMU behind
-    lifecycle = _compile_lifecycle(Path(sources) / NATIVE_SOURCE) if _wraps_linux_binary() else None
+    lifecycle = _compile_lifecycle(sources / NATIVE_SOURCE) if _wraps_linux_binary() else None
     try:
         with tempfile.TemporaryDirectory(prefix="orbatt_doc_") as doc, \
                 tempfile.TemporaryDirectory(prefix="orbatt_pkg_") as pkgs:
@@ -186,39 +264,44 @@ def build_fmu(model, dest=FMU_DIR, sources=SOURCES, force=False):
                                        project_files=_stage_packages(sources, pkgs))
         if lifecycle is not None:
             _ship_lifecycle(Path(out), model, lifecycle, {PYTHON_RECORD: python_record()})
-        docs_dir = ROOT / "docs" / "fmus"
-        if docs_dir.parent.is_dir():
+        if ROOT is not None and sources == SOURCES:       # a checkout's docs/fmus/ follows its FMUs
+            docs_dir = ROOT / "docs" / "fmus"
             docs_dir.mkdir(exist_ok=True)
             (docs_dir / f"{model}.md").write_text(markdown(model), encoding="utf-8")
     except BuildError:
         raise
     except Exception as exc:  # pythonfmu raises many types; report them as one line
         raise BuildError(f"building {model} from {script} failed: {type(exc).__name__}: {exc}") from exc
-    stamp.write_text(digest + "\n")
+    write_stamp(stamp, digest, file_sha256(Path(out)))
     return Path(out), True
 
 
-def compile_bytecode():
-    """Compile the master's and the core's sources to bytecode once (True when all compiled).
+def _warn(msg):
+    print(f"orbatt: warning: {msg}", file=sys.stderr)
 
-    A regular ``pip install`` does this; an editable install (the README's) leaves it to
+
+def compile_bytecode():
+    """Compile a checkout's master and core sources to bytecode once (True when all compiled).
+
+    A regular ``pip install`` does this; an editable install (a checkout's) leaves it to
     the first import of each module, and where ``PYTHONDONTWRITEBYTECODE`` is set (some CI
     sandboxes) every process (each run's supervised child, each test subprocess) compiles
-    them again: about 30 s of the test suite here. Not writable: nothing is compiled, and
-    imports compile in memory as before.
+    them again: about 30 s of the test suite here. Not writable, or not a checkout: nothing
+    is compiled.
     """
     ok = True
-    for folder in (ROOT / "master", SOURCES):
+    for folder in ((ROOT / "master", SOURCES) if ROOT is not None else ()):
         if folder.is_dir() and os.access(folder, os.W_OK):
             ok = bool(compileall.compile_dir(str(folder), quiet=2)) and ok
     return ok
 
 
-def build_all(dest=FMU_DIR, models=MODELS, force=False, report=print):
-    """Build every model; return the list of FMU paths."""
+def build_all(dest=None, models=MODELS, force=False, report=print, replace_changed=True):
+    """Build every model into ``dest`` (default :func:`fmu_dir`); return the list of FMU paths."""
+    dest = Path(dest) if dest is not None else fmu_dir()
     paths = []
     for m in models:
-        path, built = build_fmu(m, dest=dest, force=force)
+        path, built = build_fmu(m, dest=dest, force=force, replace_changed=replace_changed)
         report(f"{'built' if built else 'up to date'}: {path}")
         paths.append(path)
     return paths

@@ -26,7 +26,6 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
-import stat
 import sys
 import tempfile
 from pathlib import Path
@@ -34,6 +33,7 @@ from typing import TYPE_CHECKING, Any, Callable, Optional, Sequence
 
 from ..errors import BuildError, OrbattError
 from . import monitor
+from .cache import cache_dir, open_checked, private_dir
 from .ccompiler import COMMON_FLAGS, compile_shared, find_compiler
 
 if TYPE_CHECKING:
@@ -66,38 +66,9 @@ class _Op(ctypes.Structure):
                 ("values", ctypes.c_void_p), ("errors", ctypes.c_void_p), ("what", ctypes.c_int64)]
 
 
-def cache_dir() -> Path:
-    """Where the compiled library is kept: ``$ORBATT_CACHE_DIR``, else ``$XDG_CACHE_HOME/orbatt``,
-    else ``~/.cache/orbatt``."""
-    if os.environ.get("ORBATT_CACHE_DIR"):
-        return Path(os.environ["ORBATT_CACHE_DIR"])
-    try:
-        base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    except RuntimeError as exc:          # no home folder known
-        raise BuildError(f"no cache folder for the exchange library ({exc}); set ORBATT_CACHE_DIR") from None
-    return Path(base) / "orbatt"
-
-
-def _private(st: os.stat_result, what: str) -> Optional[str]:
-    """Why a file or folder with status ``st`` is not this user's alone (None when it is)."""
-    if hasattr(os, "getuid") and st.st_uid != os.getuid():
-        return f"{what} belongs to another user"
-    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
-        return f"{what} is writable by group or others (chmod go-w {what})"
-    return None
-
-
 def _private_dir(path: Path) -> None:
-    """Create ``path`` (mode 0700) or check that it is a folder (not a symlink) of this user's that
-    no one else can write to: a shared library loaded from a folder others can write to, or
-    through a link they can repoint, would run their code."""
-    path.mkdir(mode=0o700, parents=True, exist_ok=True)
-    st = os.lstat(path)
-    if not stat.S_ISDIR(st.st_mode):
-        raise BuildError(f"{path} is a symbolic link or not a folder: orbatt loads no library from it")
-    problem = _private(st, str(path))
-    if problem:
-        raise BuildError(f"{problem}: orbatt loads no library from it")
+    """The cache folder ``path``, created private or checked (:func:`master.fmi.cache.private_dir`)."""
+    private_dir(path)
 
 
 def _key() -> str:
@@ -106,18 +77,7 @@ def _key() -> str:
     return hashlib.sha256(b"\0".join(parts)).hexdigest()[:16]
 
 
-def _open_checked(path: Path) -> Optional[int]:
-    """A file descriptor of ``path`` when it is a regular file (not a symlink) of this user's that
-    no one else can write to; None when it is missing or is not (it is then built again)."""
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0))
-    except OSError:
-        return None
-    st = os.fstat(fd)
-    if not stat.S_ISREG(st.st_mode) or _private(st, str(path)):
-        os.close(fd)
-        return None
-    return fd
+_open_checked = open_checked
 
 
 def _build(folder: Path, out: Path) -> None:

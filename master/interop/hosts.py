@@ -32,6 +32,8 @@ import zipfile
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence, Union
 
+from ..errors import require_extra
+
 #: A path to an archive or an FMU.
 PathLike = Union[str, Path]
 
@@ -154,6 +156,7 @@ def run_ssp_ecos(ssp_path: PathLike, n_steps: int, step_size: float, record: Seq
     to it (take it from :func:`master.interop.ssp.read_experiment`). The parameter
     set must be named to be applied.
     """
+    require_extra("interop", "running an SSP archive in ecos", "ecospy")
     from ecospy import EcosSimulation
     from ecospy.lib import EcosLib
     EcosLib.set_log_level(log_level)
@@ -185,6 +188,7 @@ def run_ssp_ecos(ssp_path: PathLike, n_steps: int, step_size: float, record: Seq
 def run_ssp_libcosim(ssp_path: PathLike, n_steps: int, record: Sequence[str] = DEFAULT_RECORD,
                      every: int = 1) -> dict[str, Any]:
     """Run an SSP archive in libcosim (step from the archive's OSP annotation); same result dict."""
+    require_extra("interop", "running an SSP archive in libcosim", "libcosimpy")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
@@ -260,6 +264,7 @@ def run_fmu_fmpy(fmu_path: PathLike, start_values: Mapping[str, float], outputs:
 def run_fmu_ecos(fmu_path: PathLike, start_values: Mapping[str, float], outputs: Sequence[str], step: float,
                  n_steps: int, instance: str = "model") -> dict[str, list[float]]:
     """One FMU in ecos: start values as a parameter set applied at initialisation."""
+    require_extra("interop", "running an FMU in ecos", "ecospy")
     from ecospy import EcosSimulation, EcosSimulationStructure
     from ecospy.lib import EcosLib
     EcosLib.set_log_level("warn")
@@ -291,6 +296,7 @@ def run_fmu_ecos(fmu_path: PathLike, start_values: Mapping[str, float], outputs:
 def run_fmu_libcosim(fmu_path: PathLike, start_values: Mapping[str, float], outputs: Sequence[str], step: float,
                      n_steps: int, instance: str = "model") -> dict[str, list[float]]:
     """One FMU in libcosim: start values as initial values; outputs from a last-value observer."""
+    require_extra("interop", "running an FMU in libcosim", "libcosimpy")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver

@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import csv
 import datetime as _dt
+import functools
 import json
 import math
 import platform
+import subprocess
 import sys
 import time
 from collections import deque
@@ -108,15 +110,38 @@ THRUST_EVENT_COLUMNS = ["dv_cmd_N[1]", "dv_cmd_N[2]", "dv_cmd_N[3]", "dv_N[1]", 
 THRUST_EVENTS = ("min_impulse_skip",)
 
 
-def package_versions() -> dict[str, Optional[str]]:
-    """Versions of Python, the platform and the packages a run depends on (None: not installed)."""
-    out: dict[str, Optional[str]] = {"python": sys.version.split()[0], "platform": platform.platform()}
-    for pkg in ("orbatt", "fmpy", "pythonfmu", "numpy", "scipy", "matplotlib"):
+def package_versions() -> dict[str, Any]:
+    """Versions of Python, the platform, orbatt and the packages a run depends on (None: not
+    installed); run from a git checkout, also ``orbatt_git_commit`` (the HEAD commit) and
+    ``orbatt_git_dirty`` (tracked files changed since it), and only then."""
+    from .. import __version__
+    out: dict[str, Any] = {"python": sys.version.split()[0], "platform": platform.platform(),
+                           "orbatt": __version__}
+    for pkg in ("fmpy", "pythonfmu", "numpy", "scipy", "matplotlib"):
         try:
             out[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
             out[pkg] = None
+    out.update(git_commit())
     return out
+
+
+@functools.lru_cache(maxsize=1)
+def git_commit() -> dict[str, Any]:
+    """{'orbatt_git_commit': HEAD, 'orbatt_git_dirty': bool} of the checkout orbatt runs from; {} for
+    an installed orbatt, or where git is missing or fails (per process)."""
+    from ..config.locate import checkout
+    root = checkout()
+    if root is None or not (root / ".git").exists():
+        return {}
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                              timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return {}
+    return {"orbatt_git_commit": head, "orbatt_git_dirty": bool(dirty)} if len(head) >= 40 else {}
 
 
 def now() -> str:

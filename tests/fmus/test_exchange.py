@@ -331,7 +331,8 @@ def test_native_and_python_steps_raise_the_same_error(fmu_paths, fault):
 def fresh_library(monkeypatch, tmp_path):
     """library() decided again, with the cache in tmp_path/cache."""
     monkeypatch.setattr(exchange, "_loaded", None)
-    monkeypatch.setenv("ORBATT_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.delenv("ORBATT_CACHE_DIR", raising=False)
+    monkeypatch.setenv("ORBATT_CACHE", str(tmp_path / "cache"))
     monkeypatch.delenv(exchange.ENV, raising=False)
     return tmp_path / "cache"
 
@@ -416,6 +417,7 @@ def test_a_library_file_that_is_not_private_or_not_whole_is_built_again(fresh_li
 def test_no_home_folder_is_one_line_and_falls_back(monkeypatch):
     monkeypatch.setattr(exchange, "_loaded", None)
     monkeypatch.delenv("ORBATT_CACHE_DIR", raising=False)
+    monkeypatch.delenv("ORBATT_CACHE", raising=False)
     monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
     monkeypatch.delenv(exchange.ENV, raising=False)
 
@@ -423,4 +425,4 @@ def test_no_home_folder_is_one_line_and_falls_back(monkeypatch):
         raise RuntimeError("Could not determine home directory.")
     monkeypatch.setattr(exchange.Path, "home", staticmethod(no_home))
     fn, note = exchange.library()
-    assert fn is None and "set ORBATT_CACHE_DIR" in note and "\n" not in note
+    assert fn is None and "set ORBATT_CACHE" in note and "\n" not in note
