@@ -37,8 +37,9 @@ def one_line_error(res, *fragments):
 
 
 def _documented_subcommands():
-    """The subcommands of the README's "The command line" block, in order."""
-    text = (ROOT / "README.md").read_text()
+    """The subcommands of the "The command line" block of docs/cli.md (moved there from the
+    README, issue 30), in order."""
+    text = (ROOT / "docs" / "cli.md").read_text()
     block = text.split("## The command line", 1)[1].split("```text", 1)[1].split("```", 1)[0]
     return [m.group(1) for m in re.finditer(r"^orbatt ([a-z][a-z-]*)", block, re.M)]
 

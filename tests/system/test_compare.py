@@ -155,8 +155,7 @@ def test_rbar_vbar_figure_in_the_run_and_plot_and_manifest(two_runs, tmp_path):
     res = orbatt("plot", a)
     assert res.returncode == 0, res.stderr
     assert str(a / "rbar_vbar.png") in res.stdout.splitlines()
-    assert "`rbar_vbar.png`" in (ROOT / "README.md").read_text()
-    assert "rbar_vbar.png" in (ROOT / "docs" / "output_folder.md").read_text()
+    assert "`rbar_vbar.png`" in (ROOT / "docs" / "output_folder.md").read_text()   # the figures' table
 
 
 def test_cumulative_delta_v_ends_at_the_manifests_delta_v(two_runs):
