@@ -47,6 +47,7 @@ atexit.register(_release_pythonfmu_at_exit)
 def pytest_configure(config):
     # keep slave/FMU tiers free of pythonfmu builder log noise
     logging.getLogger("pythonfmu").setLevel(logging.WARNING)
+    config.addinivalue_line("markers", "long: leaves the README test line; .ci/run runs it after")
 
 
 @pytest.fixture(scope="session")
