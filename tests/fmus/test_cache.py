@@ -1,0 +1,217 @@
+"""fmus tier: where FMUs are built and what is trusted there (issue 30 point 1).
+
+An installed orbatt builds its FMUs into the user's cache (``ORBATT_CACHE``): folders made
+private and checked, each FMU's SHA-256 recorded in its stamp when built and checked
+before every use. A changed FMU in orbatt's own folders is built again with a warning; in a
+folder of the user's (``orbatt build --out``) it is never replaced without ``--force``.
+"""
+import os
+import shutil
+import stat
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from master.campaign.sweep import fmu_problems
+from master.errors import BuildError
+from master.fmi import build as build_mod
+from master.fmi import cache
+
+pytestmark = pytest.mark.fmus
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture
+def built_once(tmp_path_factory, fmu_paths):
+    """A folder with KeplerOrbit.fmu as orbatt build left it (a copy of the session's, stamp included)."""
+    def make():
+        d = tmp_path_factory.mktemp("fmus")
+        src = fmu_paths["KeplerOrbit"]
+        shutil.copy2(src, d / src.name)
+        shutil.copy2(src.with_name(src.name + ".sha256"), d / (src.name + ".sha256"))
+        return d
+    return make
+
+
+def test_a_stamp_records_the_sources_and_the_fmu_file(fmu_paths):
+    fmu = fmu_paths["KeplerOrbit"]
+    rec = build_mod.read_stamp(fmu.with_name(fmu.name + ".sha256"))
+    assert rec == (build_mod.source_hash("KeplerOrbit"), cache.file_sha256(fmu))
+    assert build_mod.built_state("KeplerOrbit", fmu.parent) is None
+
+
+def test_an_fmu_changed_after_its_build_is_built_again_with_a_warning(built_once):
+    d = built_once()
+    fmu = d / "KeplerOrbit.fmu"
+    with zipfile.ZipFile(fmu, "a") as z:        # still a valid archive: only its SHA-256 tells
+        z.writestr("resources/extra.py", "print('not ours')\n")
+    assert build_mod.built_state("KeplerOrbit", d) == "changed since orbatt built it"
+    warned = []
+    path, built = build_mod.build_fmu("KeplerOrbit", dest=d, warn=warned.append)
+    assert built and len(warned) == 1 and "changed since orbatt built it" in warned[0] and str(fmu) in warned[0]
+    assert "resources/extra.py" not in zipfile.ZipFile(path).namelist()
+    assert build_mod.built_state("KeplerOrbit", d) is None
+
+
+def test_an_fmu_without_orbatts_stamp_is_built_again_in_orbatts_folders(built_once):
+    d = built_once()
+    (d / "KeplerOrbit.fmu.sha256").write_text(build_mod.source_hash("KeplerOrbit") + "\n")   # an old stamp
+    assert build_mod.built_state("KeplerOrbit", d) == "not written by orbatt build"
+    warned = []
+    _, built = build_mod.build_fmu("KeplerOrbit", dest=d, warn=warned.append)
+    assert built and "has no stamp of orbatt build" in warned[0]
+
+
+def test_in_a_users_folder_a_changed_fmu_is_refused_until_forced(built_once):
+    d = built_once()
+    fmu = d / "KeplerOrbit.fmu"
+    fmu.write_bytes(fmu.read_bytes() + b"theirs")
+    mine = fmu.read_bytes()
+    with pytest.raises(BuildError, match=r"KeplerOrbit\.fmu: changed since orbatt built it .*not replaced "
+                                         r"\(remove it, or pass --force"):
+        build_mod.build_fmu("KeplerOrbit", dest=d, replace_changed=False)
+    assert fmu.read_bytes() == mine                      # untouched
+    _, built = build_mod.build_fmu("KeplerOrbit", dest=d, replace_changed=False, force=True)
+    assert built and build_mod.built_state("KeplerOrbit", d) is None
+
+
+def test_a_campaign_worker_sees_a_changed_fmu_as_a_problem(built_once, monkeypatch):
+    d = built_once()
+    monkeypatch.setenv("ORBATT_FMU_DIR", str(d))
+    assert fmu_problems(["KeplerOrbit"]) == []
+    fmu = d / "KeplerOrbit.fmu"
+    fmu.write_bytes(fmu.read_bytes() + b"x")
+    assert fmu_problems(["KeplerOrbit"]) == [f"{fmu} changed since orbatt built it"]
+    fmu.unlink()
+    assert fmu_problems(["KeplerOrbit"]) == [f"{fmu} missing"]
+
+
+# ---------------------------------------------------------------- the cache folder
+@pytest.fixture
+def cache_env(monkeypatch, tmp_path):
+    monkeypatch.delenv("ORBATT_CACHE_DIR", raising=False)
+    monkeypatch.setenv("ORBATT_CACHE", str(tmp_path / "c"))
+    return tmp_path / "c"
+
+
+def test_the_cache_is_made_private_and_keyed(cache_env):
+    import master
+    folder = cache.fmu_cache_dir()
+    assert folder == cache_env / "fmus" / cache.fmu_cache_key()
+    assert cache.fmu_cache_key().startswith(f"{master.__version__}-")
+    assert f"py{sys.version_info[0]}.{sys.version_info[1]}" in cache.fmu_cache_key()
+    for level in (cache_env, cache_env / "fmus", folder):
+        assert stat.S_IMODE(level.stat().st_mode) == 0o700, level
+
+
+def test_the_cache_variable_wins_and_the_old_name_still_works(monkeypatch, tmp_path):
+    monkeypatch.setenv("ORBATT_CACHE_DIR", str(tmp_path / "old"))
+    monkeypatch.delenv("ORBATT_CACHE", raising=False)
+    assert cache.cache_dir() == tmp_path / "old"
+    monkeypatch.setenv("ORBATT_CACHE", str(tmp_path / "new"))
+    assert cache.cache_dir() == tmp_path / "new"
+    monkeypatch.delenv("ORBATT_CACHE", raising=False)
+    monkeypatch.delenv("ORBATT_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cache.cache_dir() == tmp_path / "xdg" / "orbatt"
+
+
+@pytest.mark.parametrize("how", ["group-writable", "world-writable", "symlink"])
+def test_a_cache_others_can_change_runs_no_fmu(cache_env, tmp_path, how):
+    folder = cache_env / "fmus" / cache.fmu_cache_key()
+    if how == "symlink":
+        real = tmp_path / "elsewhere"
+        real.mkdir(mode=0o700)
+        (cache_env / "fmus").mkdir(mode=0o700, parents=True)
+        folder.symlink_to(real)
+        match = "symbolic link"
+    else:
+        folder.mkdir(mode=0o700, parents=True)
+        os.chmod(folder, 0o770 if how == "group-writable" else 0o707)
+        match = "writable by group or others"
+    with pytest.raises(BuildError, match=f"{match}.*orbatt runs no FMU from it"):
+        cache.fmu_cache_dir()
+
+
+@pytest.mark.skipif(not hasattr(os, "getuid") or os.getuid() != 0, reason="needs root to give a folder away")
+def test_a_cache_of_another_user_runs_no_fmu(cache_env):
+    cache_env.mkdir(mode=0o700)
+    os.chown(cache_env, 65534, 65534)
+    with pytest.raises(BuildError, match="belongs to another user.*orbatt runs no FMU from it"):
+        cache.fmu_cache_dir()
+
+
+def test_an_installed_orbatt_builds_into_the_cache(monkeypatch, cache_env):
+    """Without a checkout (an installed orbatt) and without ORBATT_FMU_DIR, fmu_dir() is the cache."""
+    monkeypatch.delenv("ORBATT_FMU_DIR", raising=False)
+    monkeypatch.setattr(build_mod, "FMU_DIR", None)
+    assert build_mod.fmu_dir() == cache_env / "fmus" / cache.fmu_cache_key()
+    monkeypatch.setenv("ORBATT_FMU_DIR", str(cache_env / "mine"))
+    assert build_mod.fmu_dir() == cache_env / "mine"
+
+
+# ---------------------------------------------------------------- the command line
+def _orbatt(*args, cwd, env=None):
+    return subprocess.run([sys.executable, "-m", "master.cli", *map(str, args)], cwd=cwd, capture_output=True,
+                          text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT), **(env or {})})
+
+
+def test_build_out_writes_fmus_and_stamps_and_leaves_other_files(tmp_path):
+    out = tmp_path / "my fmus"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    (out / "ThrustGate.fmu").write_bytes(b"my own ThrustGate")
+    r = _orbatt("build", "--out", out, "KeplerOrbit", "ThrustGate", cwd=tmp_path)
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert r.stderr.count("\n") == 1 and "ThrustGate.fmu: has no stamp of orbatt build; not replaced" in r.stderr
+    assert (out / "ThrustGate.fmu").read_bytes() == b"my own ThrustGate"
+    assert build_mod.built_state("KeplerOrbit", out) is None           # built before the refusal
+    r = _orbatt("build", "--out", out, "KeplerOrbit", cwd=tmp_path)
+    assert r.returncode == 0 and f"up to date: {out / 'KeplerOrbit.fmu'}" in r.stdout, r.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["KeplerOrbit.fmu", "KeplerOrbit.fmu.sha256",
+                                                     "ThrustGate.fmu", "notes.txt"]
+    r = _orbatt("build", "--out", out, "NoSuchModel", cwd=tmp_path)
+    assert r.returncode == 1 and "no model NoSuchModel (models: KeplerOrbit," in r.stderr
+
+
+def test_scenarios_lists_each_shipped_scenario_with_its_description(tmp_path):
+    from master.config.locate import known_campaigns, known_scenarios, scenario_dir
+    from master.config.scenario import tomllib
+    r = _orbatt("scenarios", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert [ln.split()[0] for ln in lines] == known_scenarios() and len(lines) >= 10
+    for ln in lines:
+        name, desc = ln.split(None, 1)
+        assert desc == tomllib.loads((scenario_dir() / f"{name}.toml").read_text())["description"]
+    r = _orbatt("scenarios", "--campaigns", cwd=tmp_path)
+    assert [ln.split()[0] for ln in r.stdout.splitlines()] == known_campaigns() and known_campaigns()
+
+
+def test_init_copies_a_shipped_file_and_never_overwrites(tmp_path):
+    from master.config.locate import campaign_dir, scenario_dir
+    r = _orbatt("init", "paper_coupled", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "paper_coupled.toml").read_bytes() == (scenario_dir() / "paper_coupled.toml").read_bytes()
+    (tmp_path / "sub").mkdir()
+    assert _orbatt("init", "paper_guidance_mc", "sub", cwd=tmp_path).returncode == 0
+    assert (tmp_path / "sub" / "paper_guidance_mc.toml").read_bytes() == \
+        (campaign_dir() / "paper_guidance_mc.toml").read_bytes()
+    (tmp_path / "mine.toml").write_text("mine")
+    r = _orbatt("init", "paper_coupled", "mine.toml", cwd=tmp_path)
+    assert r.returncode == 1 and "mine.toml exists; it is never overwritten" in r.stderr
+    assert (tmp_path / "mine.toml").read_text() == "mine"
+    r = _orbatt("init", "paper_cupled", cwd=tmp_path)
+    assert r.returncode == 1 and "not a shipped scenario or campaign (scenarios: formation_maneuver" in r.stderr
+
+
+def test_version_is_the_one_version(tmp_path):
+    import master
+    r = _orbatt("--version", cwd=tmp_path)
+    assert r.returncode == 0 and r.stdout.strip() == f"orbatt {master.__version__}"
+    from importlib import metadata
+    assert metadata.version("orbatt") == master.__version__
