@@ -215,3 +215,14 @@ def test_version_is_the_one_version(tmp_path):
     assert r.returncode == 0 and r.stdout.strip() == f"orbatt {master.__version__}"
     from importlib import metadata
     assert metadata.version("orbatt") == master.__version__
+
+
+def test_a_run_from_a_git_checkout_records_its_commit():
+    """The manifest's versions: orbatt's version always; the commit only where there is one (the
+    installed case: tests/system/test_install.py)."""
+    import master
+    from master.output.results import package_versions
+    v = package_versions()
+    assert v["orbatt"] == master.__version__
+    head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
+    assert v["orbatt_git_commit"] == head and isinstance(v["orbatt_git_dirty"], bool)
