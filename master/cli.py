@@ -35,7 +35,7 @@ from .config.mission import Mission, write_pinned_scenario
 from .config.sections import ALGORITHMS
 from .errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED, EXIT_USAGE, OrbattError, Terminated
 from . import __version__
-from .fmi.build import MODELS, build_all, compile_bytecode, fmu_dir
+from .fmi.build import MODELS, build_all, compile_bytecode, fmu_dir, user_fmu_dir
 from .fmi.exchange import library
 from .output.campaign_plots import MACHINE_METRICS
 from .output.compare import default_out, read_runs, write_compare
@@ -53,7 +53,8 @@ def _cmd_build(args: argparse.Namespace) -> int:
     dest = Path(args.out) if args.out else fmu_dir()
     if args.out and dest.exists() and not dest.is_dir():
         raise OrbattError(f"--out {args.out}: exists and is not a folder")
-    build_all(dest=dest, models=args.models or MODELS, force=args.force, replace_changed=not args.out)
+    mine = bool(args.out) or user_fmu_dir()      # --out DIR, ORBATT_FMU_DIR: the user's folder
+    build_all(dest=dest, models=args.models or MODELS, force=args.force, replace_changed=not mine)
     if args.out:
         return 0
     print(f"master's FMI exchange: {library()[1]}")

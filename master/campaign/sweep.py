@@ -385,7 +385,8 @@ def _check_workers(client: Any, specs: Iterable[str]) -> dict[str, dict[str, Any
         infos = client.run(worker_check, sorted(specs))
     except Exception as exc:
         raise CampaignError(f"the Dask workers cannot run orbatt: {_one_line(f'{type(exc).__name__}: {exc}')} "
-                            f"(install the project in the workers' environment: pip install -e .)") from None
+                            f"(install orbatt in the workers' environment: pip install 'orbatt[sweep]', or pip install -e '.[sweep]' "
+                            f"from a checkout)") from None
     if not infos:
         raise CampaignError("the Dask cluster has no workers")
     bad = {w: i["problems"] for w, i in infos.items() if i["problems"]}

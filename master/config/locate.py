@@ -24,13 +24,17 @@ def checkout() -> Optional[Path]:
     """The source checkout this ``master`` package runs from (the folder holding
     pyproject.toml, scenarios/, fmus/ and fmu_sources/), or None for an installed orbatt."""
     root = Path(__file__).resolve().parents[2]
-    try:
-        project = (root / "pyproject.toml").read_text(encoding="utf-8")
-    except OSError:
+    if not (root / "fmu_sources" / "orbatt_core").is_dir():
         return None
-    if 'name = "orbatt"' in project and (root / "fmu_sources" / "orbatt_core").is_dir():
-        return root
-    return None
+    try:
+        import tomllib
+    except ImportError:                    # Python 3.10
+        import tomli as tomllib
+    try:
+        project = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return None
+    return root if project.get("project", {}).get("name") == "orbatt" else None
 
 
 def shipped(folder: str) -> Path:

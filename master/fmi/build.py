@@ -21,6 +21,8 @@ its second choice is the Python that built the FMU, recorded here in
 ``resources/orbatt-python.txt`` (:func:`python_record`).
 """
 import compileall
+import contextlib
+import functools
 import hashlib
 import logging
 import os
@@ -58,7 +60,33 @@ def fmu_dir():
         return Path(os.environ[FMU_DIR_ENV]).expanduser()
     if FMU_DIR is not None:
         return FMU_DIR
-    return fmu_cache_dir()
+    return fmu_cache_dir(sources_digest())
+
+
+def user_fmu_dir():
+    """True when :func:`fmu_dir` is a folder the user named (``ORBATT_FMU_DIR``): an FMU there that
+    orbatt did not write, or that changed since, is the user's and is not rebuilt over."""
+    return bool(os.environ.get(FMU_DIR_ENV))
+
+
+@functools.lru_cache(maxsize=None)
+def sources_digest():
+    """16 hex digits of a SHA-256 over everything every model's FMU is built from (the slave
+    scripts, the shipped packages, the native source, pythonfmu's version and this Python's
+    record): the cache's FMU folder is per content, so two installations (another commit, another
+    pythonfmu, another base Python) never rebuild each other's FMUs. Per process."""
+    from importlib import metadata
+    h = hashlib.sha256(f"pythonfmu {metadata.version('pythonfmu')}\n".encode())
+    if _wraps_linux_binary():
+        h.update(python_record())
+    files = {}
+    for model in MODELS:
+        for f in _inputs(model, SOURCES):
+            files[str(f)] = f
+    for key in sorted(files):
+        h.update(files[key].name.encode())
+        h.update(files[key].read_bytes())
+    return h.hexdigest()[:16]
 
 
 PROJECT_PACKAGES = ("orbatt_core", "orbatt_fmi")
@@ -188,15 +216,24 @@ def source_hash(model, sources=None):
     return h.hexdigest()
 
 
+#: the one-line stamp of orbatt 0.1.0: the sources' SHA-256 only
+_OLD_STAMP = "a stamp of an older orbatt (without the FMU's SHA-256)"
+
+
 def read_stamp(stamp):
-    """(source SHA-256, FMU SHA-256) that ``<Model>.fmu.sha256`` records, or None when the file is
-    missing or not one that orbatt build wrote (an older stamp without the FMU's SHA-256 is None)."""
+    """(source SHA-256, FMU SHA-256) that ``<Model>.fmu.sha256`` records; the string
+    :data:`_OLD_STAMP` for the one-line stamp of orbatt 0.1.0; None when the file is missing,
+    a link, or not one that orbatt build wrote."""
     try:
+        if Path(stamp).is_symlink():
+            return None
         lines = Path(stamp).read_text(encoding="utf-8").split()
     except (OSError, UnicodeDecodeError):
         return None
-    if len(lines) == 3 and lines[1] == "fmu-sha256" and all(len(x) == 64 for x in lines[::2]):
+    if len(lines) == 3 and lines[1] == "fmu-sha256" and all(_is_hex64(x) for x in lines[::2]):
         return lines[0], lines[2]
+    if len(lines) == 1 and _is_hex64(lines[0]):
+        return _OLD_STAMP
     return None
 
 
@@ -205,16 +242,24 @@ def write_stamp(stamp, source_digest, fmu_digest):
     Path(stamp).write_text(f"{source_digest}\nfmu-sha256 {fmu_digest}\n", encoding="utf-8")
 
 
+def _is_hex64(x):
+    return len(x) == 64 and all(c in "0123456789abcdef" for c in x)
+
+
 def built_state(model, dest, sources=None):
     """Why ``dest/<model>.fmu`` cannot be used as built (None when it can): 'missing', 'out of date
-    with its sources', 'not written by orbatt build' (no stamp) or 'changed since orbatt built it'
-    (its SHA-256 is not the one recorded when it was built)."""
+    with its sources', 'not written by orbatt build' (no stamp, or a link), 'built by an older
+    orbatt' or 'changed since orbatt built it' (its SHA-256 is not the one recorded when it was built)."""
     fmu, stamp = Path(dest) / f"{model}.fmu", Path(dest) / f"{model}.fmu.sha256"
+    if fmu.is_symlink():
+        return "not written by orbatt build"
     if not fmu.is_file():
         return "missing"
     rec = read_stamp(stamp)
     if rec is None:
         return "not written by orbatt build"
+    if rec == _OLD_STAMP:
+        return "built by an older orbatt"
     if rec[1] != file_sha256(fmu):
         return "changed since orbatt built it"
     if rec[0] != source_hash(model, Path(sources) if sources is not None else SOURCES):
@@ -222,17 +267,62 @@ def built_state(model, dest, sources=None):
     return None
 
 
-def build_fmu(model, dest=None, sources=None, force=False, replace_changed=True, warn=None):
+@contextlib.contextmanager
+def _folder_lock(folder):
+    """An exclusive lock on ``folder`` itself (flock on its descriptor: no lock file left in a
+    folder of the user's), held while one process checks and builds an FMU there."""
+    try:
+        import fcntl
+    except ImportError:             # not POSIX: no lock (concurrent first builds may race)
+        yield
+        return
+    fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0) | getattr(os, "O_CLOEXEC", 0))
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)
+
+
+def _refusal(fmu, stamp, rec, actual, replace_changed, force_hint):
+    """Why the existing ``fmu`` (or its stamp) may not simply be rebuilt over (None when it is
+    orbatt's, unchanged or merely stale); BuildError where it is a user's (``replace_changed``
+    False), else the reason for a warning."""
+    if fmu.is_symlink() or stamp.is_symlink():
+        why = "is a symbolic link"
+    elif not fmu.exists():
+        if not stamp.exists() or rec is not None:
+            return None
+        why = f"does not exist, but {stamp.name} does and orbatt did not write it"
+    elif rec is None:
+        why = "has no stamp of orbatt build"
+    elif rec == _OLD_STAMP:
+        return None if replace_changed else "built by an older orbatt; building it again"
+    elif rec[1] != actual:
+        why = f"changed since orbatt built it (SHA-256 {actual[:16]}..., recorded {rec[1][:16]}...)"
+    else:
+        return None
+    if not replace_changed:
+        raise BuildError(f"{fmu}: {why}; not replaced (remove it, or {force_hint} to replace it)")
+    return f"{why}; building it again"
+
+
+def build_fmu(model, dest=None, sources=None, force=False, replace_changed=True, warn=None,
+              force_hint="pass --force"):
     """Build ``dest/<model>.fmu`` (default :func:`fmu_dir`); return (path, built), built False when up to date.
 
     Up to date means that the stamp beside it records the SHA-256 of the current sources and
-    the SHA-256 the FMU file has now. An FMU whose file changed after it was built (or that has
-    no stamp) is rebuilt with a warning (``warn``, default: a line on stderr) when
-    ``replace_changed`` (orbatt's own folders: fmus/, the cache), and refused with BuildError
-    otherwise (a user's folder, ``orbatt build --out``: the file is theirs; ``force`` replaces it).
-    """
-    from pythonfmu.builder import FmuBuilder     # pythonfmu: loaded when an FMU is built only
+    the SHA-256 the FMU file has now. An FMU whose file changed after it was built, that has no
+    stamp of orbatt's or that is a link is rebuilt with a warning (``warn``, default: a line on
+    stderr) when ``replace_changed`` (orbatt's own folders: a checkout's fmus/, the cache), and
+    refused with BuildError naming the file otherwise (a user's folder: ``orbatt build --out``,
+    ``ORBATT_FMU_DIR``; ``force`` replaces it, ``force_hint`` says how). An FMU built by an older
+    orbatt is rebuilt (with a note in a user's folder).
 
+    Concurrent builds into one folder are serialised by a lock on the folder; the FMU and its
+    stamp are written under fresh names in the folder and renamed into place (a link under the
+    name is replaced, never written through; a reader never sees half a file).
+    """
     dest = Path(dest) if dest is not None else fmu_dir()
     sources = Path(sources) if sources is not None else SOURCES
     dest.mkdir(parents=True, exist_ok=True)
@@ -242,38 +332,47 @@ def build_fmu(model, dest=None, sources=None, force=False, replace_changed=True,
     fmu = dest / f"{model}.fmu"
     stamp = dest / f"{model}.fmu.sha256"
     digest = source_hash(model, sources)
-    if fmu.is_file() and not force:
-        rec = read_stamp(stamp)
-        actual = file_sha256(fmu)
-        if rec is not None and rec == (digest, actual):
-            return fmu, False
-        if rec is None or rec[1] != actual:
-            why = "has no stamp of orbatt build" if rec is None else \
-                f"changed since orbatt built it (SHA-256 {actual[:16]}..., recorded {rec[1][:16]}...)"
-            if not replace_changed:
-                raise BuildError(f"{fmu}: {why}; not replaced (remove it, or pass --force to replace it)")
-            (warn or _warn)(f"{fmu}: {why}; building it again")
+    with _folder_lock(dest):
+        if not force:
+            rec = read_stamp(stamp)
+            actual = file_sha256(fmu) if fmu.is_file() and not fmu.is_symlink() else None
+            if rec is not None and rec == (digest, actual):
+                return fmu, False
+            note = _refusal(fmu, stamp, rec, actual, replace_changed, force_hint)
+            if note:
+                (warn or _warn)(f"{fmu}: {note}")
+        _build_into(model, script, sources, dest, fmu, stamp, digest)
+    return fmu, True
+
+
+def _build_into(model, script, sources, dest, fmu, stamp, digest):
+    """Build ``model`` in a fresh folder inside ``dest``, then rename the FMU and then its stamp
+    into place (each rename atomic)."""
+    from pythonfmu.builder import FmuBuilder     # pythonfmu: loaded when an FMU is built only
     logging.getLogger("pythonfmu").setLevel(logging.WARNING)
     # compiled first: a missing compiler leaves no half-built FMU behind
     lifecycle = _compile_lifecycle(sources / NATIVE_SOURCE) if _wraps_linux_binary() else None
     try:
-        with tempfile.TemporaryDirectory(prefix="orbatt_doc_") as doc, \
+        with tempfile.TemporaryDirectory(prefix=".orbatt-build-", dir=dest) as tmp, \
+                tempfile.TemporaryDirectory(prefix="orbatt_doc_") as doc, \
                 tempfile.TemporaryDirectory(prefix="orbatt_pkg_") as pkgs:
             write_docs(model, doc)
-            out = FmuBuilder.build_FMU(script, dest=fmu, documentation_folder=doc,
-                                       project_files=_stage_packages(sources, pkgs))
-        if lifecycle is not None:
-            _ship_lifecycle(Path(out), model, lifecycle, {PYTHON_RECORD: python_record()})
-        if ROOT is not None and sources == SOURCES:       # a checkout's docs/fmus/ follows its FMUs
-            docs_dir = ROOT / "docs" / "fmus"
+            out = Path(FmuBuilder.build_FMU(script, dest=Path(tmp) / fmu.name, documentation_folder=doc,
+                                            project_files=_stage_packages(sources, pkgs)))
+            if lifecycle is not None:
+                _ship_lifecycle(out, model, lifecycle, {PYTHON_RECORD: python_record()})
+            new_stamp = Path(tmp) / stamp.name
+            write_stamp(new_stamp, digest, file_sha256(out))
+            os.replace(out, fmu)
+            os.replace(new_stamp, stamp)
+        if ROOT is not None and sources == SOURCES and (ROOT / "docs").is_dir():
+            docs_dir = ROOT / "docs" / "fmus"        # a checkout's docs/fmus/ follows its FMUs
             docs_dir.mkdir(exist_ok=True)
             (docs_dir / f"{model}.md").write_text(markdown(model), encoding="utf-8")
     except BuildError:
         raise
     except Exception as exc:  # pythonfmu raises many types; report them as one line
         raise BuildError(f"building {model} from {script} failed: {type(exc).__name__}: {exc}") from exc
-    write_stamp(stamp, digest, file_sha256(Path(out)))
-    return Path(out), True
 
 
 def _warn(msg):

@@ -8,7 +8,7 @@ Python), so it must be this user's alone: :func:`private_dir` creates each folde
 group or by others (docs/security.md).
 
 FMUs live in ``<cache>/fmus/<key>/`` (:func:`fmu_cache_dir`), the key made of the orbatt
-version, the platform and the Python version; each FMU's stamp beside it records the SHA-256
+version, the platform, the Python version and a digest of what they are built from; each FMU's stamp beside it records the SHA-256
 of its sources (rebuilt when they change) and of the FMU file itself (checked before every
 use: :mod:`master.fmi.build`).
 """
@@ -43,7 +43,8 @@ def cache_dir() -> Path:
         import platformdirs
         return Path(platformdirs.user_cache_dir("orbatt", appauthor=False))
     try:                                            # the XDG base directories (platformdirs' answer on Linux)
-        base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+        xdg = os.environ.get("XDG_CACHE_HOME", "")
+        base = xdg if os.path.isabs(xdg) else str(Path.home() / ".cache")    # relative: ignored (XDG spec)
     except RuntimeError as exc:                     # no home folder known
         raise BuildError(f"no cache folder for orbatt ({exc}); set {ENV}") from None
     return Path(base) / "orbatt"
@@ -58,10 +59,11 @@ def fmu_cache_key() -> str:
     return f"{__version__}-{sysconfig.get_platform()}-py{sys.version_info[0]}.{sys.version_info[1]}"
 
 
-def fmu_cache_dir() -> Path:
-    """The folder of an installed orbatt's FMUs, created private (:func:`private_dir`) with its parents
-    in the cache. Raises BuildError (one line) when the cache is not this user's alone."""
-    folder = cache_dir() / "fmus" / fmu_cache_key()
+def fmu_cache_dir(content: str = "") -> Path:
+    """The folder of an installed orbatt's FMUs, ``<cache>/fmus/<key>[-<content>]`` (``content``: a
+    digest of what the FMUs are built from), created private (:func:`private_dir`) with its
+    parents in the cache. Raises BuildError (one line) when the cache is not this user's alone."""
+    folder = cache_dir() / "fmus" / (fmu_cache_key() + (f"-{content}" if content else ""))
     for level in (folder.parent.parent, folder.parent, folder):
         private_dir(level, "orbatt runs no FMU from it")
     return folder
@@ -71,7 +73,7 @@ def not_private(st: os.stat_result, what: str) -> Optional[str]:
     """Why a file or folder with status ``st`` is not this user's alone (None when it is)."""
     if hasattr(os, "getuid") and st.st_uid != os.getuid():
         return f"{what} belongs to another user"
-    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+    if os.name != "nt" and st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):   # Windows: no such mode bits
         return f"{what} is writable by group or others (chmod go-w {what})"
     return None
 

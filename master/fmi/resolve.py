@@ -47,9 +47,11 @@ def resolve_fmu(spec, base_dir=None, build=True, report=None):
     if not spec.endswith(".fmu"):
         fmu_dir = build_mod.fmu_dir()
         if build and spec in build_mod.MODELS:      # the registry's models only, never any other .py
-            path, built = build_mod.build_fmu(spec, dest=fmu_dir)
+            mine = build_mod.user_fmu_dir()          # ORBATT_FMU_DIR: the user's files are not rebuilt over
+            path, built = build_mod.build_fmu(spec, dest=fmu_dir, replace_changed=not mine,
+                                              force_hint=f"run `orbatt build --force {spec}`")
             if built and report is not None:
-                report(f"built {path} from fmu_sources/")
+                report(f"built {path} from its sources (first use, or its sources changed)")
             return path
         path = fmu_dir / f"{spec}.fmu"
         if not path.is_file():

@@ -59,11 +59,81 @@ def test_an_fmu_changed_after_its_build_is_built_again_with_a_warning(built_once
 
 def test_an_fmu_without_orbatts_stamp_is_built_again_in_orbatts_folders(built_once):
     d = built_once()
-    (d / "KeplerOrbit.fmu.sha256").write_text(build_mod.source_hash("KeplerOrbit") + "\n")   # an old stamp
+    (d / "KeplerOrbit.fmu.sha256").write_text("not a stamp\n")
     assert build_mod.built_state("KeplerOrbit", d) == "not written by orbatt build"
     warned = []
     _, built = build_mod.build_fmu("KeplerOrbit", dest=d, warn=warned.append)
-    assert built and "has no stamp of orbatt build" in warned[0]
+    assert built and len(warned) == 1 and "has no stamp of orbatt build" in warned[0]
+
+
+def test_an_fmu_of_an_older_orbatt_is_built_again(built_once):
+    """0.1.0's stamp held the sources' SHA-256 only: its FMUs are rebuilt, silently in orbatt's
+    folders, with a note in a user's (they are orbatt's files either way)."""
+    for replace_changed, notes in ((True, 0), (False, 1)):
+        d = built_once()
+        (d / "KeplerOrbit.fmu.sha256").write_text(build_mod.source_hash("KeplerOrbit") + "\n")
+        assert build_mod.built_state("KeplerOrbit", d) == "built by an older orbatt"
+        warned = []
+        _, built = build_mod.build_fmu("KeplerOrbit", dest=d, warn=warned.append, replace_changed=replace_changed)
+        assert built and len(warned) == notes and build_mod.built_state("KeplerOrbit", d) is None
+        assert all("built by an older orbatt; building it again" in w for w in warned)
+
+
+@pytest.mark.parametrize("link", ["fmu", "stamp", "dangling fmu"])
+def test_a_link_in_a_users_folder_is_refused_and_never_written_through(built_once, tmp_path, link):
+    d = built_once()
+    precious = tmp_path / "precious.bin"
+    precious.write_bytes(b"precious")
+    name = d / ("KeplerOrbit.fmu.sha256" if link == "stamp" else "KeplerOrbit.fmu")
+    name.unlink()
+    if link == "dangling fmu":
+        name.symlink_to(tmp_path / "elsewhere.fmu")
+    else:
+        name.symlink_to(precious)
+    with pytest.raises(BuildError, match=r"KeplerOrbit\.fmu: is a symbolic link; not replaced"):
+        build_mod.build_fmu("KeplerOrbit", dest=d, replace_changed=False)
+    _, built = build_mod.build_fmu("KeplerOrbit", dest=d, replace_changed=False, force=True)
+    assert built and not name.is_symlink() and build_mod.built_state("KeplerOrbit", d) is None
+    assert precious.read_bytes() == b"precious" and not (tmp_path / "elsewhere.fmu").exists()
+
+
+def test_a_foreign_stamp_in_a_users_folder_is_not_replaced(tmp_path):
+    """A ``KeplerOrbit.fmu.sha256`` of the user's (a sha256sum file, say) beside no FMU stays."""
+    (tmp_path / "KeplerOrbit.fmu.sha256").write_text("mine\n")
+    with pytest.raises(BuildError, match=r"KeplerOrbit\.fmu: does not exist, but KeplerOrbit\.fmu\.sha256 does "
+                                         r"and orbatt did not write it; not replaced"):
+        build_mod.build_fmu("KeplerOrbit", dest=tmp_path, replace_changed=False)
+    assert (tmp_path / "KeplerOrbit.fmu.sha256").read_text() == "mine\n"
+
+
+def test_concurrent_first_builds_into_one_folder_all_succeed(tmp_path):
+    """Three processes building the same FMU into one new folder (three `orbatt run`s started
+    together on a fresh install): each succeeds, the FMU is whole and its stamp matches it, and
+    no temporary file is left."""
+    code = ("import sys; from master.fmi.build import build_fmu; "
+            "build_fmu('ThrustGate', dest=sys.argv[1], warn=lambda m: print('WARN', m))")
+    env = {**os.environ, "PYTHONPATH": f"{ROOT}:{ROOT / 'fmu_sources'}"}
+    procs = [subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(3)]
+    results = [p.communicate(timeout=300) + (p.returncode,) for p in procs]
+    assert all(rc == 0 and "WARN" not in out for out, err, rc in results), results
+    assert build_mod.built_state("ThrustGate", tmp_path) is None
+    zipfile.ZipFile(tmp_path / "ThrustGate.fmu").testzip()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ThrustGate.fmu", "ThrustGate.fmu.sha256"]
+
+
+def test_a_users_fmu_dir_is_not_rebuilt_over_by_a_run(tmp_path, monkeypatch):
+    """ORBATT_FMU_DIR names a folder of the user's: an FMU there that orbatt did not write stops
+    the run with one line saying how to replace it, and stays as it was."""
+    from master.fmi.resolve import resolve_fmu
+    (tmp_path / "ThrustGate.fmu").write_bytes(b"my experimental gate")
+    monkeypatch.setenv("ORBATT_FMU_DIR", str(tmp_path))
+    with pytest.raises(BuildError, match=r"ThrustGate\.fmu: has no stamp of orbatt build; not replaced "
+                                         r"\(remove it, or run `orbatt build --force ThrustGate` to replace it\)"):
+        resolve_fmu("ThrustGate")
+    assert (tmp_path / "ThrustGate.fmu").read_bytes() == b"my experimental gate"
+    from master.errors import OrbattError
+    assert issubclass(BuildError, OrbattError)          # the CLI's one line, exit 1
 
 
 def test_in_a_users_folder_a_changed_fmu_is_refused_until_forced(built_once):
@@ -100,8 +170,8 @@ def cache_env(monkeypatch, tmp_path):
 
 def test_the_cache_is_made_private_and_keyed(cache_env):
     import master
-    folder = cache.fmu_cache_dir()
-    assert folder == cache_env / "fmus" / cache.fmu_cache_key()
+    folder = cache.fmu_cache_dir("0123abcd")
+    assert folder == cache_env / "fmus" / f"{cache.fmu_cache_key()}-0123abcd"
     assert cache.fmu_cache_key().startswith(f"{master.__version__}-")
     assert f"py{sys.version_info[0]}.{sys.version_info[1]}" in cache.fmu_cache_key()
     for level in (cache_env, cache_env / "fmus", folder):
@@ -149,7 +219,7 @@ def test_an_installed_orbatt_builds_into_the_cache(monkeypatch, cache_env):
     """Without a checkout (an installed orbatt) and without ORBATT_FMU_DIR, fmu_dir() is the cache."""
     monkeypatch.delenv("ORBATT_FMU_DIR", raising=False)
     monkeypatch.setattr(build_mod, "FMU_DIR", None)
-    assert build_mod.fmu_dir() == cache_env / "fmus" / cache.fmu_cache_key()
+    assert build_mod.fmu_dir() == cache_env / "fmus" / f"{cache.fmu_cache_key()}-{build_mod.sources_digest()}"
     monkeypatch.setenv("ORBATT_FMU_DIR", str(cache_env / "mine"))
     assert build_mod.fmu_dir() == cache_env / "mine"
 
@@ -157,7 +227,8 @@ def test_an_installed_orbatt_builds_into_the_cache(monkeypatch, cache_env):
 # ---------------------------------------------------------------- the command line
 def _orbatt(*args, cwd, env=None):
     return subprocess.run([sys.executable, "-m", "master.cli", *map(str, args)], cwd=cwd, capture_output=True,
-                          text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT), **(env or {})})
+                          text=True, timeout=300,
+                          env={**os.environ, "PYTHONPATH": f"{ROOT}:{ROOT / 'fmu_sources'}", **(env or {})})
 
 
 def test_build_out_writes_fmus_and_stamps_and_leaves_other_files(tmp_path):
@@ -224,5 +295,28 @@ def test_a_run_from_a_git_checkout_records_its_commit():
     from master.output.results import package_versions
     v = package_versions()
     assert v["orbatt"] == master.__version__
-    head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
-    assert v["orbatt_git_commit"] == head and isinstance(v["orbatt_git_dirty"], bool)
+    git = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True)
+    if git.returncode != 0:
+        pytest.skip(f"no git checkout here (git rev-parse HEAD: {git.stderr.strip()})")
+    assert v["orbatt_git_commit"] == git.stdout.strip() and isinstance(v["orbatt_git_dirty"], bool)
+
+
+@pytest.mark.parametrize("tree, expected", [
+    ("checkout", True), ("no pyproject", False), ("another project", False), ("no fmu_sources", False),
+    ("single quotes", True)])
+def test_a_checkout_is_told_from_an_installation(tmp_path, tree, expected):
+    """checkout(): the folder above ``master`` is orbatt's source tree only when it has
+    fmu_sources/orbatt_core and a pyproject.toml whose [project] name is orbatt (read as TOML);
+    a site-packages folder, or another project's folder holding a copied master, is not."""
+    root = tmp_path / "root"
+    shutil.copytree(ROOT / "master", root / "master", ignore=shutil.ignore_patterns("__pycache__"))
+    if tree != "no fmu_sources":
+        (root / "fmu_sources" / "orbatt_core").mkdir(parents=True)
+    name = {"another project": '"other"', "single quotes": "'orbatt'"}.get(tree, '"orbatt"')
+    if tree != "no pyproject":
+        (root / "pyproject.toml").write_text(f"[project]\nname = {name}\n")
+    r = subprocess.run([sys.executable, "-c", "from master.config.locate import checkout; print(checkout())"],
+                       cwd=root, capture_output=True, text=True, timeout=60,
+                       env={**os.environ, "PYTHONPATH": str(root)})
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == (str(root) if expected else "None")
