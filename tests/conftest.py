@@ -47,6 +47,9 @@ atexit.register(_release_pythonfmu_at_exit)
 def pytest_configure(config):
     # keep slave/FMU tiers free of pythonfmu builder log noise
     logging.getLogger("pythonfmu").setLevel(logging.WARNING)
+    # the README's test line is ``-m "not long"``; .ci/run runs ``-m long`` after it (LONG below)
+    config.addinivalue_line(
+        "markers", "long: leaves the README test line; .ci/run runs it after the README line")
 
 
 @pytest.fixture(scope="session")
@@ -74,14 +77,69 @@ HEAVY_FIRST = (
 )
 
 
+#: The ``long`` tests: they leave the README's test line (``pytest -m "not long"``, a newcomer's
+#: few minutes) and ``.ci/run`` runs them right after it (``pytest -m long``), so CI still runs
+#: every test. {module: test functions (every parametrisation), or "*" for the whole module}.
+#: What stays in the README line for each tier is said in the README.
+LONG = {
+    # valgrind runs the embedded interpreter ~30x slower: every memcheck run (about a third of
+    # the suite's time). The same hosts and FMUs without valgrind stay in the README line
+    # (test_fmusim_matches_fmpy, test_compliance_checker_matches_fmpy, the no-setup runs).
+    "interop/test_c_hosts.py": (
+        "test_compliance_checker_under_valgrind_reports_no_error",
+        "test_valgrind_sees_the_loaders_numpy_false_positive",
+        "test_fmusim_under_valgrind_reports_no_error",
+        "test_control_fmu_is_clean_in_both_hosts_under_valgrind",
+        "test_valgrind_sees_the_unwrapped_pythonfmu_binary",
+        "test_plain_fmpy_process_under_valgrind_has_no_error_in_our_binaries",
+    ),
+    "interop/test_c_hosts_no_setup.py": ("test_no_setup_run_under_valgrind_reports_no_error",),
+    "interop/test_non_python_host.py": ("test_ecos_cli_under_valgrind_reports_no_error_from_our_fmus",),
+    # one orbit of paper_coupled in ecos, libcosim and ours; the formation export in both (a
+    # quarter orbit each). The README line keeps every FMU alone in ecos and libcosim against fmpy
+    # (test_fmus_other_masters.py), the SSP export in both and the ecos CLI.
+    "interop/test_cross_master.py": "*",
+    "interop/test_cross_master_formation.py": "*",
+    # full-length scenario runs: the 16-orbit fixed-step runs (the paper-algorithm runs of the
+    # same scenarios, and the checks on them, stay), the two 4- and 3-chaser formations
+    "system/test_scenarios.py": (
+        "test_guidance_only_converges_within_about_14_orbits[fixed-step]",
+        "test_coupled_converges_about_an_orbit_after_ideal_pointing[fixed-step]",
+        "test_coupled_never_fires_above_the_pointing_limit[fixed-step]",
+        "test_both_algorithms_agree_on_the_coupled_scenario",
+    ),
+    "system/test_formations.py": ("test_train4_converges_and_holds", "test_pco3_converges_and_holds"),
+    # kill and rerun: a signal, then a rerun or resume (the one-run SIGKILL test stays)
+    "sweep/test_sweep.py": ("test_ctrl_c_keeps_finished_runs_and_resume_completes",),
+    "faults/test_kill_and_rerun.py": (
+        "test_a_formation_killed_with_sigkill_leaves_folders_the_next_run_reuses",
+        "test_a_campaign_killed_with_sigkill_leaves_a_folder_the_next_sweep_reuses",
+    ),
+    "faults/test_last_good_run_survives.py": ("test_ctrl_c_over_a_finished_run_keeps_it_and_the_next_run_replaces_it",),
+}
+
+
+def _is_long(rel, item):
+    names = LONG.get(rel)
+    if names is None:
+        return False
+    return names == "*" or item.name in names or getattr(item, "originalname", item.name) in names
+
+
 def pytest_collection_modifyitems(session, config, items):
     rank = {name: k for k, name in enumerate(HEAVY_FIRST)}
     tests_dir = Path(__file__).resolve().parent
 
-    def key(item):
+    def rel_of(item):
         try:
-            rel = Path(str(item.fspath)).resolve().relative_to(tests_dir).as_posix()
+            return Path(str(item.fspath)).resolve().relative_to(tests_dir).as_posix()
         except ValueError:
-            return len(rank)
-        return rank.get(rel, len(rank))
+            return None
+
+    for item in items:
+        if _is_long(rel_of(item), item):
+            item.add_marker(pytest.mark.long)
+
+    def key(item):
+        return rank.get(rel_of(item), len(rank))
     items.sort(key=key)          # stable: the order within a module and among the others is kept
