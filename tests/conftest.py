@@ -108,9 +108,27 @@ LONG = {
         "test_coupled_never_fires_above_the_pointing_limit[fixed-step]",
         "test_both_algorithms_agree_on_the_coupled_scenario",
     ),
-    "system/test_formations.py": ("test_train4_converges_and_holds", "test_pco3_converges_and_holds"),
-    # kill and rerun: a signal, then a rerun or resume (the one-run SIGKILL test stays)
-    "sweep/test_sweep.py": ("test_ctrl_c_keeps_finished_runs_and_resume_completes",),
+    "system/test_formations.py": ("test_train4_converges_and_holds", "test_pco3_converges_and_holds",
+                                  # every figure of a two-chaser formation, drawn twice (matplotlib)
+                                  "test_orbatt_plot_on_a_formation_folder_draws_the_formation_and_each_chaser"),
+    # the core back end byte for byte as the FMUs: the README line keeps paper_coupled (both
+    # algorithms), the attitude-only, guidance-only, realistic and formation_maneuver scenarios
+    # and test_core_backend_honours_parameters_as_the_fmus (the J2 orbit and the PD controller
+    # models, both algorithms); the other shipped scenarios leave it
+    "system/test_core_backend.py": tuple(
+        f"test_core_backend_runs_every_shipped_scenario_as_the_fmus[{name}-{algorithm}]"
+        for name in ("formation_pco3", "formation_train4", "paper_coupled_drag", "paper_coupled_j2", "paper_coupled_pd")
+        for algorithm in ("paper", "fixed-step")) + (
+        "test_core_backend_runs_every_shipped_scenario_as_the_fmus[formation_maneuver-fixed-step]",),
+    # kill and rerun: a signal, then a rerun or resume (the one-run SIGKILL test stays); the
+    # campaigns on their own Dask schedulers (TLS, rows lost and rerun on another worker count),
+    # a hung sample's time limit in a campaign (the watchdog of a single run stays). The README
+    # line keeps test_sweep.py's campaign on a LocalCluster and every check on it, the formation
+    # campaign and the campaign figures.
+    "sweep/test_sweep.py": ("test_ctrl_c_keeps_finished_runs_and_resume_completes",
+                            "test_lost_rows_rerun_on_a_scheduler_with_another_worker_count"),
+    "sweep/test_sweep_tls.py": ("test_campaign_runs_on_a_tls_scheduler",),
+    "faults/test_supervised_faults.py": ("test_a_campaign_records_a_hung_sample_as_failed_and_goes_on",),
     "faults/test_kill_and_rerun.py": (
         "test_a_formation_killed_with_sigkill_leaves_folders_the_next_run_reuses",
         "test_a_campaign_killed_with_sigkill_leaves_a_folder_the_next_sweep_reuses",
