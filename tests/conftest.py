@@ -108,6 +108,10 @@ LONG = {
         "test_coupled_never_fires_above_the_pointing_limit[fixed-step]",
         "test_both_algorithms_agree_on_the_coupled_scenario",
     ),
+    # the 16-orbit runs of the two swapped scenarios (J2 orbits, PD controller) to convergence; the
+    # README line keeps the swaps' other checks (J2 moves the orbits, the PD controller with the
+    # Lyapunov gains is the Lyapunov controller, the refusals) and the core back end's J2/PD runs
+    "system/test_swaps.py": ("test_swapped_scenario_converges_and_respects_the_limit",),
     "system/test_formations.py": ("test_train4_converges_and_holds", "test_pco3_converges_and_holds",
                                   # every figure of a two-chaser formation, drawn twice (matplotlib)
                                   "test_orbatt_plot_on_a_formation_folder_draws_the_formation_and_each_chaser"),
