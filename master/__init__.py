@@ -12,11 +12,11 @@ only) does not load the engine.
 """
 from typing import TYPE_CHECKING, Any
 
+from .version import __version__
+
 if TYPE_CHECKING:
     from .api import Run, SpacecraftResults, run
 
-#: the one version source (pyproject.toml reads it: [tool.setuptools.dynamic])
-__version__ = "0.2.0"
 __all__ = ["Run", "SpacecraftResults", "run", "__version__"]
 
 

@@ -34,7 +34,7 @@ from .config.locate import campaign_dir, find_campaign, known_campaigns, known_s
 from .config.mission import Mission, write_pinned_scenario
 from .config.sections import ALGORITHMS
 from .errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED, EXIT_USAGE, OrbattError, Terminated
-from . import __version__
+from .version import __version__
 from .fmi.build import MODELS, build_all, compile_bytecode, fmu_dir, user_fmu_dir
 from .fmi.exchange import library
 from .output.campaign_plots import MACHINE_METRICS

@@ -55,7 +55,7 @@ def fmu_cache_key() -> str:
 
     The FMUs embed this Python's record (resources/orbatt-python.txt) and a binary compiled
     for this platform, so another Python or machine sharing the cache gets its own folder."""
-    from .. import __version__
+    from ..version import __version__
     return f"{__version__}-{sysconfig.get_platform()}-py{sys.version_info[0]}.{sys.version_info[1]}"
 
 

@@ -114,7 +114,7 @@ def package_versions() -> dict[str, Any]:
     """Versions of Python, the platform, orbatt and the packages a run depends on (None: not
     installed); run from a git checkout, also ``orbatt_git_commit`` (the HEAD commit) and
     ``orbatt_git_dirty`` (tracked files changed since it), and only then."""
-    from .. import __version__
+    from ..version import __version__
     out: dict[str, Any] = {"python": sys.version.split()[0], "platform": platform.platform(),
                            "orbatt": __version__}
     for pkg in ("fmpy", "pythonfmu", "numpy", "scipy", "matplotlib"):

@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 #: Layer of each package (a higher number may import a lower one, never the reverse).
 LAYERS = {"master": 6, "master.cli": 5, "master.api": 5, "master.campaign": 4, "master.interop": 4, "master.engine": 3,
-          "master.fmi": 2, "master.output": 2, "master.config": 1, "master.errors": 1,
+          "master.fmi": 2, "master.output": 2, "master.config": 1, "master.errors": 1, "master.version": 1,
           "orbatt_fmi": 0.5, "orbatt_core": 0}
 
 
