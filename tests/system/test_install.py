@@ -52,6 +52,11 @@ def _checkout_copy(dest: Path) -> Path:
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory):
     """(venv's bin folder, the wheel) of orbatt built from a copy of the checkout, the copy deleted."""
+    import importlib.util
+    from native_hosts import unavailable
+    missing = [m for m in ("build", "twine") if importlib.util.find_spec(m) is None]
+    if missing:             # skipped with the reason; under CI (CI=true) a failure
+        unavailable(f"{' and '.join(missing)} not installed: pip install -e '.[dev]' -c constraints-test.txt")
     base = tmp_path_factory.mktemp("install")
     src = _checkout_copy(base / "src")
     dist = base / "dist"
