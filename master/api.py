@@ -31,6 +31,7 @@ from .config.mission import Mission, load_mission, mission_from_table
 from .engine.supervise import run_mission_supervised
 from .errors import OrbattError, OrbattWarning
 from .output.results import read_table
+from .output.run_folder import EVENTS_CSV, RESULTS_CSV, read_manifest
 
 if TYPE_CHECKING:
     import pandas
@@ -257,11 +258,11 @@ def _report(line: str) -> None:
 def _read_run(folder: Path, mission: Mission) -> tuple[dict[str, Any], dict[str, SpacecraftResults]]:
     """The manifest and every spacecraft's files of a finished run in ``folder``, as written."""
     def manifest(sub: Path) -> dict[str, Any]:
-        return dict(json.loads((sub / "manifest.json").read_text(encoding="utf-8")))
+        return read_manifest(sub)
     out: dict[str, SpacecraftResults] = {}
     for name in mission.names:
         sub = folder / mission.folder(name)
-        out[name] = SpacecraftResults(name, read_table(sub / "results.csv"), read_table(sub / "events.csv"),
+        out[name] = SpacecraftResults(name, read_table(sub / RESULTS_CSV), read_table(sub / EVENTS_CSV),
                                       manifest(sub))
     return manifest(folder), out
 

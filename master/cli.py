@@ -42,6 +42,7 @@ from .output.compare import default_out, read_runs, write_compare
 from .output.folder import OutputFolder, write_figures
 from .output.formation_plots import draw_formation_folder, formation_chasers
 from .output.plots import check_run_folder, plot_run
+from .output.run_folder import MANIFEST_JSON
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
@@ -193,9 +194,9 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     check_run_folder(d)
     with OutputFolder(d, option="OUT_DIR", report=lambda line: print(line, file=sys.stderr)) as folder:
         names = write_figures(folder, lambda stage: plot_run(d, dest=stage, progress=sys.stderr.isatty()))
-        man = json.loads(folder.read_bytes("manifest.json")) if folder.exists("manifest.json") else {}
+        man = json.loads(folder.read_bytes(MANIFEST_JSON)) if folder.exists(MANIFEST_JSON) else {}
         man["figures"] = [str(d / n) for n in names]
-        folder.owned.add("manifest.json")
+        folder.owned.add(MANIFEST_JSON)
         folder.write_manifest(man)
     for n in names:
         print(d / n)
@@ -216,9 +217,9 @@ def _plot_formation(d: Path, chasers: Sequence[str]) -> int:
         folders = {n: stack.enter_context(OutputFolder(d / n, option=f"OUT_DIR (chaser {n})", report=say))
                    for n in chasers}
         paths = draw_formation_folder(top, folders, progress=sys.stderr.isatty())
-        man = json.loads(top.read_bytes("manifest.json"))
+        man = json.loads(top.read_bytes(MANIFEST_JSON))
         man["figures"] = paths
-        top.owned.add("manifest.json")
+        top.owned.add(MANIFEST_JSON)
         top.write_manifest(man)
     for p in paths:
         print(p)

@@ -52,6 +52,7 @@ from ..output.campaign_plots import Row, finite_float, plot_campaign
 from ..output.folder import OutputFolder
 from ..output.results import convergence_from_csv
 from .cluster import connect
+from ..output.run_folder import RESULTS_CSV
 
 #: dask configuration of the LocalCluster (scheduler, nannies and workers). A run is one
 #: CPU-bound Python thread; the cluster's background work competes with it for the CPU
@@ -122,7 +123,7 @@ def _chaser_metrics(s: dict[str, Any], run_dir: Path, sc: Scenario, converged_be
     results.csv when the campaign's threshold is not the run's."""
     metrics = {k: s[k] for k in KNOWN_METRICS if k in s}
     if "final_rel_pos_m" in s and converged_below_m != s.get("converged_below_m", CONVERGED_M):
-        t_conv = convergence_from_csv(run_dir / "results.csv", converged_below_m).time_s
+        t_conv = convergence_from_csv(run_dir / RESULTS_CSV, converged_below_m).time_s
         metrics["convergence_time_s"] = t_conv
         metrics["convergence_orbit"] = None if t_conv is None else t_conv / target_period(sc)
     return metrics

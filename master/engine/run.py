@@ -56,6 +56,7 @@ from ..config.sections import end_time, target_period
 from .algorithms import FixedStepAlgorithm, Outcome, _Base, algorithm_for
 from .protocol import System
 from .timeline import MissionSystem, formation_summary, interleave, labelled, lockstep
+from ..output.run_folder import FINISHED, MANIFEST_JSON, RUN_FILES, is_finished, read_manifest
 
 #: Progress callback of a run: update(t [s], a function giving the text shown beside the bar, or
 #: None); the text is made only when the bar is redrawn (the callback runs at every recorded row).
@@ -129,8 +130,6 @@ class _StopOnInterrupt:
         return False
 
 
-#: Files a run writes into its output folder (besides the figures, plots.FIGURE_FILES).
-RUN_FILES = ("results.csv", "events.csv", "manifest.json")
 
 
 def preflight(sc: Scenario, system: System) -> None:
@@ -271,10 +270,10 @@ def _figures_interrupted(top: OutputFolder, folders: dict[str, OutputFolder], ma
 def _figures_note(path: Path) -> Optional[str]:
     """The console line for a run in ``path`` whose figures Ctrl-C stopped (None: not that case)."""
     try:
-        m = json.loads((path / "manifest.json").read_text(encoding="utf-8"))
+        m = read_manifest(path)
     except (OSError, ValueError):
         return None
-    if not (isinstance(m, dict) and m.get("finished") and m.get("figures_interrupted")):
+    if not (isinstance(m, dict) and is_finished(m) and m.get("figures_interrupted")):
         return None
     return (f"the run finished; interrupted while drawing the figures ({len(m.get('figures') or [])} written): "
             f"`orbatt plot {path}` draws them")
@@ -340,7 +339,7 @@ def _keep_earlier(dest: OutputFolder, stage: OutputFolder, say: Callable[[str], 
 def _check_destination(dest: OutputFolder, mission: Mission, plot: bool) -> None:
     """Claim in ``dest`` the files a run of ``mission`` writes (before the run, as an unstaged run does)."""
     if mission.formation:
-        dest.claim(("manifest.json",) + (FORMATION_FIGURES if plot else ()))
+        dest.claim((MANIFEST_JSON,) + (FORMATION_FIGURES if plot else ()))
     for name in mission.names:
         sub = mission.folder(name)
         names = RUN_FILES + (FIGURE_FILES if plot else ())
@@ -380,7 +379,7 @@ def new_manifest(mission: Mission, name: Optional[str], backend: str, fmu_overri
     return {"scenario_file": mission.source, **what, "algorithm": sc.run.algorithm,
             "backend": backend, "fmu_overrides": dict(fmu_overrides or {}),
             "versions": package_versions(), "start": now(), "end": None,
-            "finished": False, "interrupted": False, "error": None,
+            FINISHED: False, "interrupted": False, "error": None,
             "warnings": list(warnings), "fmus": system.fmu_info,
             "parameters_not_in_fmu": system.skipped_parameters,
             "parameters_mapped": {inst: p.mapped for inst, p in _parameters(system).items() if p.mapped},
@@ -407,7 +406,7 @@ def _open_folders(stack: contextlib.ExitStack, top: OutputFolder, mission: Missi
     """{spacecraft: its OutputFolder} (``top`` itself for a mission without ``[[chasers]]``,
     else ``<out>/<name>``), every file the run will write claimed in each."""
     if mission.formation:
-        top.claim(("manifest.json",) + (FORMATION_FIGURES if plot else ()))
+        top.claim((MANIFEST_JSON,) + (FORMATION_FIGURES if plot else ()))
     folders: dict[str, OutputFolder] = {}
     for name in mission.names:
         sub = mission.folder(name)
@@ -515,7 +514,7 @@ def _simulate(top: OutputFolder, folders: dict[str, OutputFolder], mission: Miss
             _start(mission, system, folders, recs, algos)(prog)
             for rec in recs.values():
                 rec.close()
-        manifest["finished"] = True
+        manifest[FINISHED] = True
     except KeyboardInterrupt:
         manifest["interrupted"] = True
         raise
@@ -538,7 +537,7 @@ def _finish(top: OutputFolder, folders: dict[str, OutputFolder], mission: Missio
     per: dict[str, dict[str, Any]] = {}
     scs = dict(mission.spacecraft)
     for name, m in mans.items():
-        m.update(finished=manifest["finished"], interrupted=manifest["interrupted"], error=manifest["error"])
+        m.update({FINISHED: manifest[FINISHED]}, interrupted=manifest["interrupted"], error=manifest["error"])
         algo = algos.get(name)
         _close_manifest(m, scs[name], recs.get(name), None if algo is None else algo.out, wall)
         if "summary" in m:
@@ -574,11 +573,11 @@ def _close_manifest(manifest: dict[str, Any], sc: Scenario, rec: Optional[Record
     if rec is not None:
         manifest["rows"] = rec.rows
         manifest["events"] = rec.events
-        if not manifest["finished"]:
+        if not is_finished(manifest):
             manifest["partial_summary"] = {"simulated_time_s": rec.last_time,
                                            "firings": rec.events["fire_start"],
                                            "failed_checks": rec.events["check_fail"]}
-    if manifest["finished"] and rec is not None and outcome is not None:   # both are set once finished
+    if is_finished(manifest) and rec is not None and outcome is not None:   # both are set once finished
         manifest["summary"] = _summary(sc, rec, outcome, wall)
 
 

@@ -66,6 +66,7 @@ from ..fmi.archive import after_fork as archive_state_after_fork, new_extraction
 from ..output.folder import OutputFolder
 from ..output.results import now
 from .run import staged_run
+from ..output.run_folder import EVENTS_CSV, FINISHED, RESULTS_CSV
 
 #: [s] wall time between two looks of the parent at the child
 POLL_S = 0.1
@@ -397,7 +398,7 @@ def _outcome(rc: Optional[int], result_file: Path, st: monitor.Status, killed: O
 
 # ---------------------------------------------------------------- a run
 def record_end(folder: OutputFolder, end: ChildEnd,
-               names: Sequence[str] = ("results.csv", "events.csv")) -> Optional[dict[str, Any]]:
+               names: Sequence[str] = (RESULTS_CSV, EVENTS_CSV)) -> Optional[dict[str, Any]]:
     """Make the manifest of an :class:`~master.output.folder.OutputFolder` say how the child ended.
 
     The child's last manifest is kept and completed (``finished`` false, ``error``,
@@ -413,14 +414,14 @@ def record_end(folder: OutputFolder, end: ChildEnd,
         made = [n for n in names if folder.exists(n) and n not in folder.owned]
         if man is None and not made:
             return None
-        man = {"finished": False, "start": None}
+        man = {FINISHED: False, "start": None}
         folder.files.update(made)
         folder.owned.update(made)
     folder.files.update(n for n in man.get("files") or () if folder.exists(n))
     # the run had claimed these names before it began: existing now, the child wrote them
     folder.files.update(n for n in names if folder.exists(n))
     folder.owned.update(folder.files)
-    man["finished"] = False
+    man[FINISHED] = False
     man["interrupted"] = end.how in ("interrupted", "terminated")
     if man.get("error") is None and end.how not in ("interrupted",):
         man["error"] = end.info.get("message") or str(end.error)
@@ -434,7 +435,7 @@ def record_end(folder: OutputFolder, end: ChildEnd,
     return man
 
 
-def _last_time(folder: OutputFolder, name: str = "results.csv") -> Optional[float]:
+def _last_time(folder: OutputFolder, name: str = RESULTS_CSV) -> Optional[float]:
     """[s] time of the last complete row of results.csv (None when there is none)."""
     try:
         data = folder.read_bytes(name)

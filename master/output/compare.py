@@ -29,6 +29,7 @@ import numpy as np
 from ..errors import OrbattError
 from .folder import LEGACY_KEYS, OutputFolder, write_figures
 from .plots import RunData, _target_mark, binned, check_run_folder, rbar_vbar_axes
+from .run_folder import MANIFEST_JSON, RESULTS_CSV, is_finished
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -65,7 +66,7 @@ def _manifest_of(d: Path) -> dict[str, Any]:
         raise OrbattError(f"{d}: no such folder (give the --out folder of an `orbatt run`)")
     if not d.is_dir():
         raise OrbattError(f"{d}: not a folder (give the --out folder of an `orbatt run`)")
-    man = d / "manifest.json"
+    man = d / MANIFEST_JSON
     if not man.is_file():
         if (d / "campaign.json").is_file():
             raise OrbattError(f"{d}: a campaign folder (`orbatt sweep`), not a run; compare its samples, "
@@ -80,7 +81,7 @@ def _manifest_of(d: Path) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise OrbattError(f"{d}: not an orbatt run folder ({man} is not a JSON object)")
     files = data.get("files")
-    legacy = files is None and all(k in data for k in LEGACY_KEYS["manifest.json"])
+    legacy = files is None and all(k in data for k in LEGACY_KEYS[MANIFEST_JSON])
     if not (isinstance(files, list) or legacy):
         raise OrbattError(f"{d}: not an orbatt run folder ({man} is not a manifest orbatt wrote: "
                           f"no files list)")
@@ -88,9 +89,9 @@ def _manifest_of(d: Path) -> dict[str, Any]:
     if isinstance(chasers, list) and chasers:
         raise OrbattError(f"{d}: a formation run (chasers {', '.join(map(str, chasers))}); compare its "
                           f"chasers' folders, e.g. orbatt compare {d / str(chasers[0])} OTHER/{chasers[0]}")
-    if isinstance(files, list) and "results.csv" not in files:
+    if isinstance(files, list) and RESULTS_CSV not in files:
         raise OrbattError(f"{d}: not an orbatt run folder ({man} lists no results.csv)")
-    if not data.get("finished", False):
+    if not is_finished(data):
         raise OrbattError(f"{d}: the run did not finish ({man}: finished is false); its summary is partial")
     if not isinstance(data.get("summary"), dict):
         raise OrbattError(f"{d}: {man} has no summary (damaged)")

@@ -38,6 +38,7 @@ from pathlib import Path, PurePosixPath
 from typing import IO, Any, Callable, Iterable, Iterator, Literal, Optional, Sequence, Union
 
 from ..errors import OutputFolderError
+from .run_folder import FINISHED, MANIFEST_JSON, RUN_FILES
 
 LOCK = ".orbatt.lock"
 #: the folder's ownership record: files orbatt created (or is about to create) that no manifest lists yet
@@ -45,10 +46,10 @@ RECORD = ".orbatt.files"
 _OPEN_NEW = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
 _DIR = os.O_RDONLY | getattr(os, "O_DIRECTORY", 0) | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
 #: the files orbatt wrote next to a manifest of a release before the ``files`` list
-LEGACY_FILES = {"manifest.json": ("results.csv", "events.csv", "manifest.json"),
+LEGACY_FILES = {MANIFEST_JSON: RUN_FILES,
                 "campaign.json": ("campaign.json", "runs.csv", "summary.csv")}
 #: keys every manifest of such a release has (a JSON file without them is someone else's)
-LEGACY_KEYS = {"manifest.json": ("scenario", "start", "finished"), "campaign.json": ("campaign",)}
+LEGACY_KEYS = {MANIFEST_JSON: ("scenario", "start", FINISHED), "campaign.json": ("campaign",)}
 
 
 def _pid_alive(pid: int) -> bool:
@@ -112,7 +113,7 @@ class OutputFolder:
         The output folder this one is a sub-folder of: ``path`` must resolve inside it.
     """
 
-    def __init__(self, path: Union[str, Path], manifest: str = "manifest.json", lock: bool = True,
+    def __init__(self, path: Union[str, Path], manifest: str = MANIFEST_JSON, lock: bool = True,
                  option: str = "--out", report: Optional[Callable[[str], None]] = None,
                  within: Optional[Union[str, Path]] = None) -> None:
         self.path = Path(path)

@@ -35,6 +35,7 @@ from orbatt_core.kepler import kepler_propagate, orbital_period
 from ..config.locate import CONVERGED_M
 from .folder import OutputFolder, write_figures
 from .plots import _read_csv, plot_run
+from .run_folder import MANIFEST_JSON, RESULTS_CSV, read_manifest
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -78,13 +79,13 @@ def slot_path(scenario: dict[str, Any], n: int = 90, times: Optional[Sequence[fl
 
 def _chasers(out: Path) -> Iterator[Chaser]:
     """Every chaser of the formation folder ``out`` that has its files: name, orbit rows, scenario."""
-    man = json.loads((out / "manifest.json").read_text())
+    man = read_manifest(out)
     for name in man.get("chasers") or []:
         folder = out / name
-        if (folder / "results.csv").is_file() and (folder / "manifest.json").is_file():
-            res = _read_csv(folder / "results.csv")
+        if (folder / RESULTS_CSV).is_file() and (folder / MANIFEST_JSON).is_file():
+            res = _read_csv(folder / RESULTS_CSV)
             m = ~np.isnan(res["rel_pos_radial_m"].astype(float))
-            sc = json.loads((folder / "manifest.json").read_text())["scenario"]
+            sc = read_manifest(folder)["scenario"]
             yield name, {k: res[k][m].astype(float) for k in
                          ("time", "rel_pos_radial_m", "rel_pos_along_m", "rel_pos_cross_m", "slot_error_m")}, sc
 
@@ -165,7 +166,7 @@ def plot_formation(out_dir: Union[str, Path], dest: Union[None, str, Path] = Non
     chasers = list(_chasers(out))
     if not chasers:
         return []
-    name = json.loads((out / "manifest.json").read_text()).get("formation", {}).get("name", out.name)
+    name = read_manifest(out).get("formation", {}).get("name", out.name)
     paths: list[Path] = []
 
     def save(fig: Figure, fname: str, title: str) -> None:
@@ -210,10 +211,10 @@ def formation_chasers(out_dir: Union[str, Path]) -> Optional[list[str]]:
 
     A folder with its own results.csv is a single run (None)."""
     out = Path(out_dir)
-    if (out / "results.csv").exists():
+    if (out / RESULTS_CSV).exists():
         return None
     try:
-        man = json.loads((out / "manifest.json").read_text())
+        man = read_manifest(out)
     except (OSError, ValueError, UnicodeDecodeError):
         return None
     names = man.get("chasers") if isinstance(man, dict) else None

@@ -27,6 +27,7 @@ from tqdm import tqdm
 from orbatt_core.kepler import orbital_period
 
 from ..errors import OrbattError
+from .run_folder import EVENTS_CSV, MANIFEST_JSON, RESULTS_CSV, is_finished, read_manifest
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -88,12 +89,12 @@ class RunData:
     def read(cls, out_dir: Union[str, Path]) -> RunData:
         """The files of the run folder ``out_dir`` (events.csv and manifest.json may be missing)."""
         out = Path(out_dir)
-        res = _read_csv(out / "results.csv")
-        ev = _read_csv(out / "events.csv") if (out / "events.csv").is_file() else {}
-        man = json.loads((out / "manifest.json").read_text()) if (out / "manifest.json").is_file() else {}
+        res = _read_csv(out / RESULTS_CSV)
+        ev = _read_csv(out / EVENTS_CSV) if (out / EVENTS_CSV).is_file() else {}
+        man = read_manifest(out) if (out / MANIFEST_JSON).is_file() else {}
         sc = man.get("scenario") or {}
         run = cls(out, res, ev, sc, man.get("summary") or {}, sc.get("name", out.name), man.get("algorithm", ""))
-        if man and not man.get("finished", True):
+        if man and not is_finished(man, default=True):
             run.partial = man.get("partial_summary") or {}
         if run.has_orbit and sc:
             a = sc["target"]["a_km"] * 1e3
@@ -808,14 +809,14 @@ def check_run_folder(out_dir: Union[str, Path]) -> None:
     the wrong length), with a cell that is not a number, or results.csv without rows; manifest.json
     present but not a JSON object or with a scenario of the wrong shape."""
     out = Path(out_dir)
-    res = out / "results.csv"
+    res = out / RESULTS_CSV
     if not res.is_file():
         raise OrbattError(f"{out}: no results.csv here (give the --out folder of an `orbatt run`)")
-    for path, required in ((res, True), (out / "events.csv", False)):
+    for path, required in ((res, True), (out / EVENTS_CSV, False)):
         if not path.is_file():
             raise OrbattError(f"{path}: missing (every `orbatt run` writes it; the figures mark its events)")
         _check_csv(path, path.read_bytes(), need_rows=required)
-    man = out / "manifest.json"
+    man = out / MANIFEST_JSON
     if man.is_file():
         try:
             data = json.loads(man.read_text(encoding="utf-8"))

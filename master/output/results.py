@@ -32,6 +32,7 @@ from orbatt_core.vec import Vec3, VecLike, angle_between, norm
 from ..config.locate import CONVERGED_M
 from ..errors import OrbattError
 from .folder import OutputFolder
+from .run_folder import EVENTS_CSV, MANIFEST_JSON, RESULTS_CSV
 
 
 
@@ -303,10 +304,10 @@ class Recorder:
             if folder is not None:
                 return folder.create(name, "w", newline="", buffering=1)
             return open(self.dir / name, "w", newline="", buffering=1)
-        self._f = new("results.csv")
+        self._f = new(RESULTS_CSV)
         self._w = csv.writer(self._f)
         self._w.writerow(self.columns)
-        self._ef = new("events.csv")
+        self._ef = new(EVENTS_CSV)
         self._ew = csv.writer(self._ef)
         self._ew.writerow(EVENT_COLUMNS + (THRUST_EVENT_COLUMNS if thruster_errors else []))
         self._f.flush()
@@ -362,7 +363,7 @@ class Recorder:
             # the line csv.writer would write (no cell is quoted: numbers and empty cells only)
             self._f.write(",".join(vals) + "\r\n")
         except OSError as exc:
-            self._write_failed("results.csv", exc)
+            self._write_failed(RESULTS_CSV, exc)
         self.rows += 1
         self.last_time = float(t)
         self._since_flush += 1
@@ -413,7 +414,7 @@ class Recorder:
         try:
             self._ew.writerow(cells)
         except OSError as exc:
-            self._write_failed("events.csv", exc)
+            self._write_failed(EVENTS_CSV, exc)
 
     def _thrust_cells(self, dv_cmd: Vec3, dv: Vec3, dv_nominal: Vec3) -> list[str]:
         """THRUST_EVENT_COLUMNS of one firing (ΔV not fired: zero, angles empty)."""
@@ -434,7 +435,7 @@ class Recorder:
 
     def flush(self) -> None:
         """Flush both files now (a failed write names the file and marks the manifest)."""
-        for name, f in (("results.csv", self._f), ("events.csv", self._ef)):
+        for name, f in ((RESULTS_CSV, self._f), (EVENTS_CSV, self._ef)):
             try:
                 f.flush()
             except OSError as exc:
@@ -452,7 +453,7 @@ class Recorder:
     def close(self) -> None:
         """Flush and close both files (safe to call more than once; after a failed write, the
         unwritten rest is dropped instead of failing again)."""
-        for name, f in (("results.csv", self._f), ("events.csv", self._ef)):
+        for name, f in ((RESULTS_CSV, self._f), (EVENTS_CSV, self._ef)):
             if not f.closed:
                 try:
                     f.close()
@@ -517,5 +518,5 @@ def write_manifest(out_dir: Union[str, Path], data: dict[str, Any], folder: Opti
     if folder is not None:
         return folder.write_manifest(data)
     with OutputFolder(out_dir, lock=False) as f:
-        f.owned.add("manifest.json")           # the caller's own manifest
-        return f.write_text("manifest.json", json.dumps(data, indent=2, default=str) + "\n")
+        f.owned.add(MANIFEST_JSON)           # the caller's own manifest
+        return f.write_text(MANIFEST_JSON, json.dumps(data, indent=2, default=str) + "\n")
