@@ -5,6 +5,6 @@
 writes SI units into modelDescription.xml, and turns core errors into an FMI
 error status with one log line. Physics stays in :mod:`orbatt_core`.
 """
-from .slave import Clock, ClockedSlave, PortSlave, UnitReal, UNIT_EXPONENTS
+from .slave import Clock, ClockedSlave, PortSlave, UnitReal
 
-__all__ = ["Clock", "ClockedSlave", "PortSlave", "UnitReal", "UNIT_EXPONENTS"]
+__all__ = ["Clock", "ClockedSlave", "PortSlave", "UnitReal"]

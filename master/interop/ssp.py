@@ -23,13 +23,18 @@ What the masters we checked read (see docs/other_tools.md):
   connectors, connections, the *first* parameter set of each component, the
   start time, and the step from ``osp:FixedStepAlgorithm baseStepSize`` in a
   ``com.opensimulationplatform`` annotation of the DefaultExperiment;
+* OMSimulator (3.0, its Python API ``SSP(path).instantiate()`` and its command-line
+  program): elements, connectors, connections, parameter sets and the declared output
+  dependencies of the FMUs; its command-line program needs OMSimulator's own annotation of the
+  System (``org.openmodelica``, ``oms:FixedStepMaster stepSize``), which the export writes; its
+  Python API steps at 1e-3 s unless told (``setFixedStepSize``);
 * ecos (ecospy ``EcosSimulation(ssp_path=..., step_size=h)``): elements,
   connectors, connections and named parameter sets — a set is applied only
   when named at initialisation (``sim.init(parameter_set="initialValues")``,
   CLI ``--parameterSet initialValues``); the step is an argument, not read from
   the file (:func:`read_experiment` gives it).
 
-Both masters use the literal prefixes ``ssd:``, ``ssc:``, ``ssv:`` (no
+ecos and libcosim use the literal prefixes ``ssd:``, ``ssc:``, ``ssv:`` (no
 namespace resolution), so the exporter writes exactly those.
 """
 from __future__ import annotations
@@ -43,7 +48,7 @@ import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Optional, Sequence, Union
 
-from orbatt_fmi.slave import UNIT_EXPONENTS
+from orbatt_core.units import unit_exponents
 
 from ..config.checks import check_fixed_step
 from ..config.mission import Mission, load_mission, single_mission
@@ -171,6 +176,7 @@ def export_ssp(scenario: Union[str, Path, Scenario, Mission], out_path: Union[st
     # literal prefixes in the tags (ecos and libcosim match them textually), declared by xmlns attributes
     root = ET.Element("ssd:SystemStructureDescription", {
         "xmlns:ssd": NS["ssd"], "xmlns:ssc": NS["ssc"], "xmlns:ssv": NS["ssv"], "xmlns:osp": NS["osp"],
+        "xmlns:oms": NS["oms"],
         "name": sc.name, "version": "1.0", "generationTool": "orbatt export-ssp",
         "description": sc.description or sc.name})
     system = ET.SubElement(root, "ssd:System", {"name": sc.name})
@@ -187,6 +193,7 @@ def export_ssp(scenario: Union[str, Path, Scenario, Mission], out_path: Union[st
             if names:
                 skipped[inst] = names
     _connections(system, mds, fmus, [(p, exported_instances(csc)[len(INSTANCES):]) for p, csc, _ in crafts])
+    _openmodelica_annotation(system, h)
     _units(root, units_used)
     exp = ET.SubElement(root, "ssd:DefaultExperiment", {"startTime": "0.0", "stopTime": _num(stop)})
     ann = ET.SubElement(ET.SubElement(exp, "ssd:Annotations"), "ssc:Annotation",
@@ -300,13 +307,23 @@ def _connections(system: ET.Element, mds: dict[str, ModelDescription], fmus: dic
                                                     "endElement": b, "endConnector": bc})
 
 
+def _openmodelica_annotation(system: ET.Element, h: float) -> None:
+    """OMSimulator's annotation of the System (last in it, SSP 1.0 schema order): its fixed-step
+    master and the communication step. OMSimulator's command-line program imports an SSP only with
+    it (3.0.0: else "[NewSystem] internal error" and an abort); neither it nor its Python API reads
+    the OSP annotation's step."""
+    ann = ET.SubElement(ET.SubElement(system, "ssd:Annotations"), "ssc:Annotation", {"type": "org.openmodelica"})
+    info = ET.SubElement(ET.SubElement(ann, "oms:Annotations"), "oms:SimulationInformation")
+    ET.SubElement(info, "oms:FixedStepMaster", {"description": "oms-ma", "stepSize": _num(h)})
+
+
 def _units(root: ET.Element, units_used: set[str]) -> None:
     """The archive's unit definitions (SI base-unit exponents)."""
     if units_used:
         units = ET.SubElement(root, "ssd:Units")
         for u in sorted(units_used):
             un = ET.SubElement(units, "ssc:Unit", {"name": u})
-            ET.SubElement(un, "ssc:BaseUnit", {k: str(e) for k, e in UNIT_EXPONENTS.get(u, {}).items()})
+            ET.SubElement(un, "ssc:BaseUnit", {k: str(e) for k, e in unit_exponents(u).items()})
 
 
 def _umask() -> int:

@@ -131,7 +131,7 @@ def _ports():
 
 
 def _units():
-    from orbatt_fmi.slave import unit_exponents
+    from orbatt_core.units import unit_exponents
     return {u: unit_exponents(u) for u in sorted({p[3] for p in _ports()})}
 
 

@@ -180,3 +180,47 @@ def test_the_archive_gets_the_mode_of_a_new_file_not_mkstemps(tmp_path, fmu_path
         os.umask(old)
     assert stat.S_IMODE(os.stat(out).st_mode) == 0o666 & ~umask
     assert [p.name for p in tmp_path.iterdir()] == ["m.ssp"]
+
+
+#: SI exponents written out by hand for a few units (SSP 1.0 / FMI 2.0 BaseUnit attributes)
+HAND_UNITS = {"m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "rad/s": {"rad": 1, "s": -1},
+              "kg.m2": {"kg": 1, "m": 2}, "N.m.s": {"kg": 1, "m": 2, "s": -1},
+              "m/s2": {"m": 1, "s": -2}, "N.m": {"kg": 1, "m": 2, "s": -2}, "rad": {"rad": 1}, "s": {"s": 1}}
+BASE_ATTRS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+def _base_unit(unit_node, tag):
+    """(exponents {attribute: int} without zeros, factor, offset) of a Unit's one BaseUnit."""
+    (base,) = unit_node.findall(tag, NS) if ":" in tag else unit_node.findall(tag)
+    assert set(base.attrib) <= set(BASE_ATTRS) | {"factor", "offset"}, base.attrib
+    exps = {k: int(v) for k, v in base.attrib.items() if k in BASE_ATTRS and int(v) != 0}
+    return exps, float(base.get("factor", "1")), float(base.get("offset", "0"))
+
+
+def test_ssp_units_carry_the_si_exponents_of_the_fmus_unit_definitions(exported):
+    """Issue 36 point 2: every ssc:Unit of the SSD has its SI exponents, the same as the FMUs'
+    own UnitDefinitions (which must agree with each other), and a few are checked by hand."""
+    path, _, _ = exported
+    with zipfile.ZipFile(path) as z:
+        root = ET.fromstring(z.read("SystemStructure.ssd"))
+        fmu_units: dict[str, tuple] = {}
+        for entry in (n for n in z.namelist() if n.startswith("resources/") and n.endswith(".fmu")):
+            with z.open(entry) as f, zipfile.ZipFile(f) as fmu:
+                md = ET.fromstring(fmu.read("modelDescription.xml"))
+            for u in md.findall("UnitDefinitions/Unit"):
+                got = _base_unit(u, "BaseUnit")
+                assert fmu_units.setdefault(u.get("name"), got) == got, (entry, u.get("name"))
+    ssp_units = {u.get("name"): _base_unit(u, "ssc:BaseUnit") for u in root.findall("ssd:Units/ssc:Unit", NS)}
+    # every unit a connector names is defined, and only those
+    used = {r.get("unit") for r in root.iter() if r.get("unit")}
+    assert used == set(ssp_units)
+    assert set(ssp_units) <= set(fmu_units)
+    for name, (exps, factor, offset) in ssp_units.items():
+        assert (exps, factor, offset) == fmu_units[name], name
+        assert exps or name in ("", "1"), f"unit {name} has no SI exponent"
+    for name, exps in HAND_UNITS.items():
+        if name in ssp_units:
+            assert ssp_units[name] == (exps, 1.0, 0.0), name
+    assert {"m", "m/s", "rad/s", "kg.m2", "N.m.s"} <= set(ssp_units)
+    # m, m/s and rad are three dimensions, not one
+    assert len({tuple(sorted(ssp_units[u][0].items())) for u in ("m", "m/s", "rad")}) == 3
