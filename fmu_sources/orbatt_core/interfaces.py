@@ -296,6 +296,36 @@ ATTITUDE_NAVIGATION = (
 )
 
 
+# ------------------------------------------------------------------ direct feedthrough
+@dataclass(frozen=True)
+class Feed:
+    """Outputs that read inputs directly: their values at a time depend on the inputs set at that
+    time, with no fmi2DoStep between (FMI 2.0 §2.2.8, ``ModelStructure/Outputs`` dependencies).
+
+    Attributes
+    ----------
+    outputs : base names of outputs (``sigma_est`` covers ``sigma_est[1..3]``)
+    inputs : base names of the inputs each of them reads
+    per_component : output ``x[k]`` reads component ``k`` of each input only (vectors of 3)
+
+    An output in no Feed of its model depends on the model's state and parameters only
+    (``dependencies=""``): what it shows changes at an fmi2DoStep, never when an input is set.
+    """
+    outputs: tuple[str, ...]
+    inputs: tuple[str, ...]
+    per_component: bool = False
+
+
+def _bases(table: Sequence[Port], causality: str) -> tuple[str, ...]:
+    """Base names of a table's ports of one causality, in table order, each once."""
+    return tuple(dict.fromkeys(p.name.split("[")[0] for p in table if p.causality == causality))
+
+
+def _feeds_all(table: Sequence[Port], inputs: Sequence[str]) -> tuple[Feed, ...]:
+    """Every output of ``table`` reads every input of ``inputs`` (all their components)."""
+    return (Feed(_bases(table, "output"), tuple(inputs)),)
+
+
 # ------------------------------------------------------------------ the registry
 @dataclass(frozen=True)
 class ModelSpec:
@@ -312,6 +342,8 @@ class ModelSpec:
         ``wheel_inertia[1..3]``), checked by the FMU itself and by the scenario loader
     unit_columns : parameter matrices whose columns must be unit vectors (wheel spin axes)
     equations : the equations it implements, one line each (its documentation page)
+    feeds : its direct feedthrough (:class:`Feed`); none: every output from the state only.
+        The build writes each output's ``dependencies`` from it (:func:`output_dependencies`)
     """
     name: str
     role: str
@@ -321,6 +353,7 @@ class ModelSpec:
     ranges: Mapping[str, Range] = field(default_factory=dict)
     unit_columns: tuple[str, ...] = ()
     equations: tuple[str, ...] = ()
+    feeds: tuple[Feed, ...] = ()
 
 
 _MU = {"mu": positive("m3/s2")}
@@ -339,6 +372,8 @@ _NAV_EQUATIONS = (
     'm_(k+1) = φ m_k + σ_m √(1 − φ²) n_k, φ = exp(−T/τ), m_0 ~ N(0, σ_m²) (exact first-order Gauss–Markov)',
     'E[e] = b, Var[e] = σ_w² + σ_m²; numbers from random.Random(seed), drawn in a fixed order; all zero: the truth bit for bit',
 )
+
+_ATTITUDE_ERROR_FEED = Feed(("sigma_err", "attitude_error", "slew_time"), ("sigma", "sigma_ref"))
 
 #: Every model of the project, in build order: the paper's four, the alternatives, the navigation models, the gate.
 MODELS = {m.name: m for m in (
@@ -365,7 +400,8 @@ MODELS = {m.name: m for m in (
         'ã = a*(1 + K_n δθ)^(−2/3), δθ = wrap(θ* − θ) (mean-motion phase control)',
         'K_a = h²/(4a⁴(1+e)²)/t_t, K_e = h²/(4p²)/t_t, K_i, K_Ω, K_ω from Lennox eqs. 14–18',
         'valid for e ≥ 1e-4 and |sin i| ≥ 1e-3 (G has 1/e and 1/sin i terms)',
-              )),
+              ),
+              feeds=_feeds_all(NAASZ_HALL_GUIDANCE, ("chaser_r", "chaser_v", "target_r", "target_v"))),
     ModelSpec("WheelRigidBody", "attitude", WHEEL_RIGID_BODY, paper=True, description=(
         "Rigid spacecraft with three momentum wheels (Hall, Tsiotras & Shen; "
         "Lennox 2003 eqs. 19-27), MRP attitude with shadow-set switching, RK4."),
@@ -391,7 +427,9 @@ MODELS = {m.name: m for m in (
         'V = ½δωᵀJδω + 2k1 ln(1 + δσᵀδσ), V̇ = −k2|δω|²',
         'slew_time = slew_margin_factor · 2√(I_max Φ / torque_max) + slew_margin, Φ = 4 atan|δσ| '
         '(paper eq. 34: factor 1, margin 0 s, the defaults)',
-              )),
+              ),
+              feeds=(Feed(("wheel_torque",), ("sigma", "omega", "h_body", "sigma_ref", "omega_ref", "ext_torque")),
+                     _ATTITUDE_ERROR_FEED)),
     ModelSpec("CowellJ2Orbit", "orbit", COWELL_J2_ORBIT, description=(
         "Orbit of one spacecraft by Cowell's method: two-body gravity plus the J2 zonal "
         "harmonic (Vallado §8.6, §9.6), integrated with an adaptive Runge-Kutta-Fehlberg 7(8) "
@@ -426,7 +464,9 @@ MODELS = {m.name: m for m in (
               equations=(
         'L = −K σ_B/R − P δω + ω × (Jω + A h_a) (Schaub & Junkins §8), g_a = −A⁻¹ L',
         'slew_time = slew_margin_factor · 2√(I_max Φ / torque_max) + slew_margin (paper eq. 34 at the defaults)',
-              )),
+              ),
+              feeds=(Feed(("wheel_torque",), ("sigma", "omega", "h_wheel", "sigma_ref", "omega_ref", "ext_torque")),
+                     _ATTITUDE_ERROR_FEED)),
     ModelSpec("OrbitNavigation", "orbit_navigation", ORBIT_NAVIGATION, paper=True, description=(
         "Orbit navigation: both spacecraft's positions and velocities as the guidance sees them, the "
         "truth plus seeded errors (white noise, first-order Gauss-Markov, bias) drawn at fixed update "
@@ -434,7 +474,9 @@ MODELS = {m.name: m for m in (
         "assumes perfect knowledge; optional. Outputs depend directly on the inputs."), ranges=_NAV_RANGES,
               equations=_NAV_EQUATIONS + (
         'relative: r̂_c = r_c + e_r, v̂_c = v_c + e_v, target unchanged; absolute: each its own e_r, e_v',
-              )),
+              ),
+              feeds=tuple(Feed((f"{x}_est",), (x,), per_component=True)
+                           for x in ("chaser_r", "chaser_v", "target_r", "target_v"))),
     ModelSpec("AttitudeNavigation", "attitude_navigation", ATTITUDE_NAVIGATION, paper=True, description=(
         "Attitude navigation (star tracker and gyro): the attitude and body rate as the controller sees "
         "them, the truth turned by a seeded small rotation and the rate plus a seeded error (white noise, "
@@ -442,7 +484,8 @@ MODELS = {m.name: m for m in (
         "assumes perfect knowledge; optional. Outputs depend directly on the inputs."), ranges=_NAV_RANGES,
               equations=_NAV_EQUATIONS + (
         'σ̂ = σ_B̂/B ⊕ σ, σ_B̂/B = tan(|δθ|/4) δθ/|δθ| (δθ = e_attitude, in B); ω̂ = ω + e_rate',
-              )),
+              ),
+              feeds=(Feed(("sigma_est",), ("sigma",)), Feed(("omega_est",), ("omega",), per_component=True))),
     ModelSpec("ThrustGate", "gate", THRUST_GATE, paper=True, description=(
         "Thrust gate of the fixed-step coupled algorithm: samples and holds the guidance command "
         "every sample_period, outputs the desired attitude (smallest rotation from the current "
@@ -455,7 +498,8 @@ MODELS = {m.name: m for m in (
         'every sample_period: u_held = accel_cmd, σ_ref = smallest rotation pointing T along u_held',
         'ε = ∠([NB]ᵀT, u_held); firing = |u_held| > deadband and ε ≤ pointing_limit',
         'accel = |u_held| [NB]ᵀT while firing, else 0',
-              )),
+              ),
+              feeds=_feeds_all(THRUST_GATE, ("accel_cmd", "sigma"))),
 )}
 
 #: Role contracts of SPEC §2: the variables the master reads and writes, taken from the
@@ -493,3 +537,29 @@ MODELS_BY_ROLE = {role: tuple(sorted((m.name for m in MODELS.values() if m.role 
                                      key=lambda n: not MODELS[n].paper)) for role in ROLES}
 #: Allowed parameter ranges of each model (``ModelSpec.ranges``).
 PARAMETER_RANGES = {m.name: m.ranges for m in MODELS.values()}
+
+
+def output_dependencies(model: str) -> dict[str, tuple[str, ...]]:
+    """Each output of ``model`` (in table order) → the inputs it reads directly, in table order
+    (``()``: from the state and the parameters only), from its :attr:`ModelSpec.feeds`.
+    ValueError when a Feed names a port the model does not have as output or input."""
+    spec = MODELS[model]
+    names = {c: [p.name for p in spec.ports if p.causality == c] for c in ("input", "output")}
+    of = {c: {b: [n for n in names[c] if n.split("[")[0] == b] for b in _bases(spec.ports, c)}
+          for c in ("input", "output")}
+    reads: dict[str, set[str]] = {n: set() for n in names["output"]}
+    for feed in spec.feeds:
+        for c, bases in (("output", feed.outputs), ("input", feed.inputs)):
+            missing = [b for b in bases if b not in of[c]]
+            if missing:
+                raise ValueError(f"{model}: a Feed names {', '.join(missing)}, not {c}s of the model")
+        for ob in feed.outputs:
+            for k, out in enumerate(of["output"][ob]):
+                for ib in feed.inputs:
+                    ins = of["input"][ib]
+                    if feed.per_component:
+                        if len(ins) != len(of["output"][ob]):
+                            raise ValueError(f"{model}: per-component Feed {ob} <- {ib} of unequal lengths")
+                        ins = [ins[k]]
+                    reads[out].update(ins)
+    return {out: tuple(n for n in names["input"] if n in reads[out]) for out in names["output"]}

@@ -9,41 +9,9 @@ from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Boolean, Real
 
 from orbatt_core import CoreError, __version__ as CORE_VERSION
-from orbatt_core.interfaces import MODELS
+from orbatt_core.interfaces import MODELS, output_dependencies
 from orbatt_core.ranges import check_parameters
-
-#: SI base-unit exponents of the unit symbols ports may use (FMI 2.0 §2.2.2 BaseUnit).
-_SYMBOLS = {
-    "m": {"m": 1}, "s": {"s": 1}, "kg": {"kg": 1}, "rad": {"rad": 1}, "A": {"A": 1}, "K": {"K": 1},
-    "N": {"kg": 1, "m": 1, "s": -2}, "J": {"kg": 1, "m": 2, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3},
-}
-
-
-def unit_exponents(unit):
-    """Base-unit exponents of a unit written as ``a.b2/c.d3`` (e.g. ``N.m.s``, ``m3/s2``, ``1/s``)."""
-    import re
-    out = {}
-    num, _, den = unit.partition("/")
-    for sign, part in ((1, num), (-1, den)):
-        for tok in filter(None, part.split(".")):
-            if tok == "1":
-                continue
-            m = re.fullmatch(r"([A-Za-z]+)(-?\d*)", tok)
-            if not m or m.group(1) not in _SYMBOLS:
-                raise ValueError(f"unit {unit!r}: unknown symbol {tok!r} (known: {', '.join(_SYMBOLS)})")
-            p = int(m.group(2) or 1) * sign
-            for base, e in _SYMBOLS[m.group(1)].items():
-                out[base] = out.get(base, 0) + e * p
-    return {k: e for k, e in out.items() if e}
-
-
-class _Exponents(dict):
-    def __missing__(self, unit):
-        return unit_exponents(unit)
-
-
-#: unit symbol -> base-unit exponents (computed on demand for any unit of the form above)
-UNIT_EXPONENTS = _Exponents()
+from orbatt_core.units import unit_exponents
 
 _CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
               "output": Fmi2Causality.output}
@@ -544,11 +512,27 @@ class PortSlave(Fmi2Slave):
             ud = Element("UnitDefinitions")
             for u in units:
                 node = SubElement(ud, "Unit", {"name": u})
-                SubElement(node, "BaseUnit", {k: str(e) for k, e in UNIT_EXPONENTS[u].items()})
+                SubElement(node, "BaseUnit", {k: str(e) for k, e in unit_exponents(u).items()})
             # FMI 2.0 schema order: CoSimulation, UnitDefinitions, ..., ModelVariables
             pos = list(root).index(root.find("CoSimulation")) + 1
             root.insert(pos, ud)
+        self._write_dependencies(root)
         return root
+
+    def _write_dependencies(self, root):
+        """Each ``ModelStructure/Outputs/Unknown`` of a registry model gets ``dependencies``: the
+        indices of the inputs it reads directly (:func:`orbatt_core.interfaces.output_dependencies`,
+        from the model's ``feeds``), ``""`` for an output from the state only (FMI 2.0 §2.2.8:
+        without the attribute an output depends on every input). Its outputs are ``initial="exact"``,
+        so there are no ``InitialUnknowns`` to match."""
+        if type(self).__name__ not in MODELS or MODELS[type(self).__name__].ports is not self.PORTS:
+            return
+        deps = output_dependencies(type(self).__name__)
+        index = {sv.get("name"): i for i, sv in enumerate(root.find("ModelVariables"), start=1)}
+        name_of = {i: n for n, i in index.items()}
+        for unknown in root.findall("ModelStructure/Outputs/Unknown"):
+            reads = deps[name_of[int(unknown.get("index"))]]
+            unknown.set("dependencies", " ".join(str(index[n]) for n in reads))
 
 
 class Clock:
