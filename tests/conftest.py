@@ -99,6 +99,9 @@ LONG = {
     # quarter orbit each). The README line keeps every FMU alone in ecos and libcosim against fmpy
     # (test_fmus_other_masters.py), the SSP export in both and the ecos CLI.
     "interop/test_cross_master.py": "*",
+    # one orbit of paper_coupled in OMSimulator's Python API and command-line program (about 20 s
+    # here); the README line keeps its short run (112 s) with the same checks and each FMU alone
+    "interop/test_omsimulator.py": ("test_one_orbit_in_omsimulator_equals_orbatt_fixed_step",),
     "interop/test_cross_master_formation.py": "*",
     # full-length scenario runs: the 16-orbit fixed-step runs (the paper-algorithm runs of the
     # same scenarios, and the checks on them, stay), the two 4- and 3-chaser formations
