@@ -122,3 +122,14 @@ def test_a_slave_names_its_model_once_as_its_class(model):
     src = (FMU_SOURCES / f"{model}.py").read_text()
     assert src.count(f"class {model}(PortSlave)") + src.count(f"class {model}(ClockedSlave)") == 1
     assert f'"{model}"' not in src and f"'{model}'" not in src
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_feedthrough_slaves_are_the_models_with_feeds(name):
+    """A slave computes its outputs from its inputs when read (``FEEDTHROUGH``) exactly when its
+    registry entry declares direct feedthrough (``feeds``, written as the outputs' dependencies);
+    every Feed names the model's own outputs and inputs (output_dependencies raises otherwise)."""
+    from orbatt_core.interfaces import output_dependencies
+    slave = getattr(importlib.import_module(name), name)
+    deps = output_dependencies(name)
+    assert slave.FEEDTHROUGH == bool(MODELS[name].feeds) == any(deps.values())
