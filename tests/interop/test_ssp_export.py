@@ -224,3 +224,21 @@ def test_ssp_units_carry_the_si_exponents_of_the_fmus_unit_definitions(exported)
     assert {"m", "m/s", "rad/s", "kg.m2", "N.m.s"} <= set(ssp_units)
     # m, m/s and rad are three dimensions, not one
     assert len({tuple(sorted(ssp_units[u][0].items())) for u in ("m", "m/s", "rad")}) == 3
+
+
+def test_the_system_carries_omsimulators_annotation_beside_the_osp_one(exported):
+    """Issue 36 point 3: OMSimulator's command-line program imports an SSP only with its annotation
+    on the System (its fixed-step master and step); the OSP one stays for libcosim."""
+    path, info, sc = exported
+    with zipfile.ZipFile(path) as z:
+        root = ET.fromstring(z.read("SystemStructure.ssd"))
+    oms = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+    system = root.find("ssd:System", NS)
+    assert list(system)[-1].tag == f"{{{NS['ssd']}}}Annotations"        # last in the System (schema order)
+    (ann,) = system.findall("ssd:Annotations/ssc:Annotation", NS)
+    assert ann.get("type") == "org.openmodelica"
+    (master,) = ann.findall(f"{{{oms}}}Annotations/{{{oms}}}SimulationInformation/{{{oms}}}FixedStepMaster")
+    assert master.get("description") == "oms-ma"
+    assert float(master.get("stepSize")) == sc.run.attitude_step_s == info["step_size"]
+    osp = root.findall("ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation/osp:Algorithm/osp:FixedStepAlgorithm", NS)
+    assert [float(a.get("baseStepSize")) for a in osp] == [info["step_size"]]
