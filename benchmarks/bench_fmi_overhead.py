@@ -35,7 +35,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 
 from master.fmi.fmu import FastCalls, install_exit_workaround  # noqa: E402
 from orbatt_core import attitude  # noqa: E402
-from orbatt_core.controller import lyapunov_control  # noqa: E402
+from orbatt_core.lyapunov_mrp import lyapunov_control  # noqa: E402
 from orbatt_core.frames import coe2rv  # noqa: E402
 from orbatt_core.guidance import naasz_hall  # noqa: E402
 from orbatt_core.kepler import propagate_with_accel  # noqa: E402

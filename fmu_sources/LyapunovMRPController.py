@@ -1,6 +1,6 @@
-"""FMU slave `LyapunovMRPController` (role `controller`): thin adapter over orbatt_core.controller."""
+"""FMU slave `LyapunovMRPController` (role `controller`): thin adapter over orbatt_core.lyapunov_mrp."""
 from orbatt_core import attitude
-from orbatt_core.controller import lyapunov_control
+from orbatt_core.lyapunov_mrp import lyapunov_control
 from orbatt_fmi import PortSlave
 from orbatt_fmi.kernels import ControlLawKernel
 

@@ -1,6 +1,6 @@
-"""FMU slave `MRPFeedbackController` (role `controller`): thin adapter over orbatt_core.pd_controller."""
+"""FMU slave `MRPFeedbackController` (role `controller`): thin adapter over orbatt_core.mrp_feedback."""
 from orbatt_core import attitude
-from orbatt_core.pd_controller import mrp_feedback_control
+from orbatt_core.mrp_feedback import mrp_feedback_control
 from orbatt_fmi import PortSlave
 from orbatt_fmi.kernels import ControlLawKernel
 

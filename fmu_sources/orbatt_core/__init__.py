@@ -30,7 +30,9 @@ from .errors import (
     IntegrationError,
 )
 
-__version__ = "0.1.0"
+#: orbatt's version, the one source: the FMUs' modelDescription ``version``, ``master.__version__``,
+#: ``orbatt --version`` and the wheel's metadata (pyproject.toml's [tool.setuptools.dynamic]) all read it
+__version__ = "0.2.0"
 
 #: Modules of this package that use NumPy and only the master imports; ``orbatt build``
 #: leaves them out of the FMUs (every other module uses only the standard library).

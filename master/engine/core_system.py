@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any, Callable, Mapping, Optional, Union
 
 from orbatt_core import attitude as att_core
 from orbatt_core import navigation, perturbed
-from orbatt_core.controller import ControlOutput, lyapunov_control
+from orbatt_core.lyapunov_mrp import ControlOutput, lyapunov_control
 from orbatt_core.cowell import check_settings, propagate
 from orbatt_core.errors import CoreError
 from orbatt_core.formation import OFFSET_NAMES
@@ -34,7 +34,7 @@ from orbatt_core.guidance import Gains, naasz_hall
 from orbatt_core.interfaces import MODELS, PORTS
 from orbatt_core.kepler import propagate_with_accel, semi_major_axis
 from orbatt_core.mrp import to_short
-from orbatt_core.pd_controller import mrp_feedback_control
+from orbatt_core.mrp_feedback import mrp_feedback_control
 from orbatt_core.ranges import check_parameters
 from orbatt_core.vec import Mat3, Vec3, VecLike
 

@@ -14,9 +14,9 @@ import pytest
 
 from orbatt_core import ParameterError
 from orbatt_core import attitude as att
-from orbatt_core.controller import lyapunov_control, slew_time_estimate
+from orbatt_core.lyapunov_mrp import lyapunov_control, slew_time_estimate
 from orbatt_core.interfaces import MODELS, PORTS
-from orbatt_core.pd_controller import mrp_feedback_control
+from orbatt_core.mrp_feedback import mrp_feedback_control
 from orbatt_core.ranges import check_values
 
 from master.config.parameters import fmu_parameters, role_parameters

@@ -285,7 +285,9 @@ def test_version_is_the_one_version(tmp_path):
     r = _orbatt("--version", cwd=tmp_path)
     assert r.returncode == 0 and r.stdout.strip() == f"orbatt {master.__version__}"
     from importlib import metadata
-    assert metadata.version("orbatt") == master.__version__
+
+    import orbatt_core
+    assert metadata.version("orbatt") == master.__version__ == orbatt_core.__version__   # the FMUs' version too
 
 
 def test_a_run_from_a_git_checkout_records_its_commit():
@@ -320,3 +322,13 @@ def test_a_checkout_is_told_from_an_installation(tmp_path, tree, expected):
                        env={**os.environ, "PYTHONPATH": str(root)})
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == (str(root) if expected else "None")
+
+
+def test_importing_master_loads_no_core():
+    """master.__version__ is read from orbatt_core/__init__.py, not imported: an FMU loaded into the
+    process later must import the core shipped in its own resources (test_fmu_lifecycle.py)."""
+    r = subprocess.run([sys.executable, "-c", "import sys, master; print(master.__version__, 'orbatt_core' in sys.modules)"],
+                       capture_output=True, text=True, timeout=60,
+                       env={**os.environ, "PYTHONPATH": f"{ROOT}:{ROOT / 'fmu_sources'}"})
+    import orbatt_core
+    assert r.returncode == 0 and r.stdout.split() == [orbatt_core.__version__, "False"], r.stdout + r.stderr

@@ -116,7 +116,7 @@ def test_singular_wheel_axis_matrix_fails_initialisation():
 
 @pytest.mark.parametrize("saturate", [True, False])
 def test_non_finite_input_is_an_error_not_a_nan_output(saturate):
-    """A NaN measurement must not become a torque: before the fix in controller.py, clipping
+    """A NaN measurement must not become a torque: before the fix in lyapunov_mrp.py, clipping
     (min/max) silently turned NaN into +torque_max on every wheel. The read logs the error and
     keeps the last valid outputs; the next do_step fails with the same message."""
     s = make_slave(LyapunovMRPController, "nan", saturate=saturate)

@@ -1,4 +1,4 @@
-"""MRP feedback (PD) controller (orbatt_core.pd_controller).
+"""MRP feedback (PD) controller (orbatt_core.mrp_feedback).
 
 Truth: the closed loop it is designed for, J ᴮd/dt δω = −K δσ − P δω, checked
 instant by instant through the dynamics of orbatt_core.attitude (which fixes
@@ -13,10 +13,10 @@ import pytest
 
 from reference import ref_dcm
 from orbatt_core import NonFiniteError, SingularMatrixError, attitude
-from orbatt_core.controller import lyapunov_control
+from orbatt_core.lyapunov_mrp import lyapunov_control
 from orbatt_core.interfaces import I3, MRP_FEEDBACK_CONTROLLER, PAPER_INERTIA
 from orbatt_core.mrp import mrp_rate, prv_to_mrp, to_short
-from orbatt_core.pd_controller import mrp_feedback_control
+from orbatt_core.mrp_feedback import mrp_feedback_control
 
 pytestmark = pytest.mark.core
 

@@ -111,7 +111,7 @@ def lyapunov_control(body: WheelBody, k1: float, k2: float, sigma: VecLike, omeg
     # ω_R = 0 (every paper scenario): lyapunov_control_parts written out in one function (it runs
     # at every attitude step; a call costs more than its arithmetic), each sum and product that of
     # relative_mrp, to_short, finish_control, principal_angle and slew_time_estimate in their
-    # order, so the result is bit-identical (tests/core/test_controller.py)
+    # order, so the result is bit-identical (tests/core/test_lyapunov_mrp.py)
     s0, s1, s2 = sigma
     r0, r1, r2 = sigma_ref
     q = s0 * s0 + s1 * s1 + s2 * s2

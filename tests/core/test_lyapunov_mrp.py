@@ -1,4 +1,4 @@
-"""Lyapunov MRP controller and slew estimate (orbatt_core.controller) against SPEC §2.4."""
+"""Lyapunov MRP controller and slew estimate (orbatt_core.lyapunov_mrp) against SPEC §2.4."""
 import math
 
 import numpy as np
@@ -7,7 +7,7 @@ from scipy.spatial.transform import Rotation
 
 from reference import PAPER_INERTIA, WHEEL_IS, ref_controller, ref_dcm
 from orbatt_core import attitude
-from orbatt_core.controller import lyapunov_control, lyapunov_value, slew_time_estimate
+from orbatt_core.lyapunov_mrp import lyapunov_control, lyapunov_value, slew_time_estimate
 
 pytestmark = pytest.mark.core
 
@@ -129,7 +129,7 @@ def test_written_out_law_is_the_composed_one_to_the_bit(A):
     """lyapunov_control's written-out path (ω_R = 0) equals lyapunov_control_parts (relative_mrp,
     finish_control, ...) in every output bit: with and without saturation, slew margin and
     factor, σ_B/R switched to its short set or not, and at the near-360° shadow branch."""
-    from orbatt_core.controller import lyapunov_control_parts
+    from orbatt_core.lyapunov_mrp import lyapunov_control_parts
     body = attitude.make_wheel_body(PAPER_INERTIA, WHEEL_IS, A, need_axis_inverse=True)
     rng = np.random.default_rng(7)
     shorted = branch = 0

@@ -1,6 +1,6 @@
 """MRP feedback (PD) attitude control law with gyroscopic compensation.
 
-An alternative to :mod:`orbatt_core.controller` for the ``controller`` role
+An alternative to :mod:`orbatt_core.lyapunov_mrp` for the ``controller`` role
 (SPEC §2.4): H. Schaub and J. L. Junkins, *Analytical Mechanics of Space Systems*, ch. 8
 (the MRP feedback control law and its form for reaction wheels).
 
@@ -32,7 +32,7 @@ model Jω + A h_a from the measured ω and h_a (as in S&J), not the
 measured h_B; with a perfect model the two agree.
 
 For regulation (ω_R = 0) this law coincides with the Lennox/Hall Lyapunov law
-of :mod:`orbatt_core.controller` with k1 = K, k2 = P when h_B = Jω + A h_a;
+of :mod:`orbatt_core.lyapunov_mrp` with k1 = K, k2 = P when h_B = Jω + A h_a;
 it differs by the tracking feed-forward J(−ω × ω_r) and by compensating the
 gyroscopic torque from the model rather than from the measured h_B.
 
@@ -47,7 +47,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from .controller import ControlOutput, axis_inverse, finish_control, rate_error
+from .lyapunov_mrp import ControlOutput, axis_inverse, finish_control, rate_error
 from .mrp import relative_mrp
 from .vec import Vec3, VecLike, cross, matvec
 
@@ -90,7 +90,7 @@ def mrp_feedback_control(body: WheelBody, K: float, P: float, sigma: VecLike, om
         Clip each wheel torque to ±torque_max.
     slew_margin, slew_factor : float
         [s], [-] the margin on the slew estimate
-        (:func:`orbatt_core.controller.slew_time_estimate`; 0, 1: the paper's).
+        (:func:`orbatt_core.lyapunov_mrp.slew_time_estimate`; 0, 1: the paper's).
 
     Returns
     -------
