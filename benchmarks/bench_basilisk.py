@@ -2,7 +2,7 @@
 
     python benchmarks/bench_basilisk.py [--repeat 2] [--duration 89741.6] [--bsk-python PATH]
 
-The work (issue 24) is ``orbatt run paper_attitude_only --set run.duration_s=89741.6 --no-plot``:
+The work is ``orbatt run paper_attitude_only --set run.duration_s=89741.6 --no-plot``:
 16 orbits of the coupled scenario's target (89,742 s), a rigid body with three balanced
 momentum wheels, the Lyapunov MRP law g_a = A⁻¹(h_B × ω + k1 σ + k2 ω) sampled every 0.5 s
 and held, RK4 at that step, per-wheel torques clipped at ±torque_max. All numbers are read
@@ -60,7 +60,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_coupled import ROOT, run_process  # noqa: E402  (the same timed child process)
 
 SCENARIO = "paper_attitude_only"
-#: [s] 16 orbits of paper_coupled's target (the issue's work)
+#: [s] 16 orbits of paper_coupled's target (the benchmark's work)
 DURATION_S = 89741.6
 #: [s] the agreement check's sampling
 SAMPLE_S = 10.0

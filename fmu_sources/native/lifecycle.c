@@ -17,7 +17,7 @@
  *
  * 2. A host without Python. pythonfmu's export library has the Python C API as undefined
  * symbols: it loads only into a process that already has libpython in its global scope
- * (upstream NTNU-IHB/PythonFMU#192, #202, #184, #110; our issue 19). This library has no
+ * (upstream NTNU-IHB/PythonFMU#192, #202, #184, #110). This library has no
  * Python symbol at link time at all, so it always loads, and finds a Python itself.
  *
  * What this library does

@@ -1,6 +1,6 @@
 """Formation slots as relative orbits: relative orbital elements, RSW offsets, guidance offsets.
 
-Slots as free relative orbits (issue 22)
+Slots as free relative orbits
 ----------------------------------------
 A slot is a *relative orbit*, given by D'Amico's quasi-nonsingular relative
 orbital elements (ROE; S. D'Amico, *Autonomous Formation Flying in Low Earth

@@ -140,12 +140,12 @@ WHEEL_RIGID_BODY = (
     + vector("h_wheel", "output", "N.m.s", "wheel axial angular momentum h_a")
     + vector("wheel_speed", "output", "rad/s", "wheel speed omega_s relative to the body")
     + vector("h_inertial", "output", "N.m.s", "system angular momentum in N, [NB] h_B")
-    # issue 21 point 4, after the paper's ports (their value references stay)
+    # wheel speed limit, after the paper's ports (their value references stay)
     + scalar("wheel_speed_max", "parameter", "rad/s", "largest wheel speed relative to the body: motor torque is cut as a wheel reaches it (0 = no limit)", 0.0)
     + vector("wheel_torque_applied", "output", "N.m", "motor torque applied to wheel over the last step (wheel_torque, cut at the speed limit)")
 )
 
-# issue 23 point 10: a margin on the slew estimate, a departure from the paper (defaults: the
+# slew margin: a margin on the slew estimate, a departure from the paper (defaults: the
 # paper's eq. 34 exactly). Appended after each controller's own ports, so no value reference moves.
 SLEW_MARGIN = (
     scalar("slew_margin", "parameter", "s", "seconds added to the bang-bang slew estimate "
@@ -254,7 +254,7 @@ THRUST_GATE = (
 
 
 
-# ------------------------------------------------------------------ navigation (issue 21, point 2)
+# ------------------------------------------------------------------ navigation
 # Optional roles between the orbits and the guidance, and between the attitude dynamics and
 # the controller: the truth in, what the flight software sees out (orbatt_core.navigation).
 def _error_channel(name: str, unit: str, what: str, white: str, tau: float) -> tuple[Port, ...]:

@@ -43,7 +43,7 @@ def slew_time_estimate(angle: float, i_max: float, torque_max: float, margin: fl
                        factor: float = 1.0) -> float:
     """[s] bang-bang rest-to-rest slew time t = 2 √(I_max Φ / g_max), paper eq. (34), with a margin.
 
-    The margin is a departure from the paper (issue 23 point 10): the estimate is
+    The margin is a departure from the paper: the estimate is
     ``factor · 2 √(I_max Φ / g_max) + margin``. Its defaults (factor 1, margin 0 s)
     give eq. (34) exactly, to the bit (x · 1.0 + 0.0 = x for x ≥ 0).
 

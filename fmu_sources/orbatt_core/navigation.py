@@ -1,4 +1,4 @@
-"""Navigation errors: what the guidance and the controller see (issue 21, point 2).
+"""Navigation errors: what the guidance and the controller see.
 
 A navigation model outputs the truth plus a seeded error, updated at fixed update
 times t_k = k·T (T = the update period, the sensor's or filter's output rate) and held

@@ -1,4 +1,4 @@
-"""Thruster errors (issue 21, point 3): a fixed axis misalignment, a magnitude scale error
+"""Thruster errors: a fixed axis misalignment, a magnitude scale error
 and a minimum impulse bit.
 
 The flight code points the *nominal* thruster axis T (body frame B) along the command

@@ -202,7 +202,7 @@ def role_entries(sc: Scenario, instance: str) -> list[Entry]:
 
 
 def slew_margin_entries(sc: Scenario) -> list[Entry]:
-    """The slew margin's parameters (issue 23 point 10), each only when it differs from the
+    """The slew margin's parameters, each only when it differs from the
     paper's (0 s, factor 1): a controller FMU without them runs the paper's estimate, untold."""
     c = sc.controller
     out: list[Entry] = []

@@ -188,11 +188,11 @@ class AttitudeConfig:
     wheel_axis: Mat3 = _EYE                       # columns: unit spin axes (master.config.checks)
     sigma0: Vec3 = quantity((0.0, 0.0, 0.0))
     # bounds far above any spacecraft's tumble (< 1 rad/s) and any reaction wheel (about 600 rad/s),
-    # and far below rates that overflow the attitude integration (issue 10: 1e300 rad/s gave NaN)
+    # and far below rates that overflow the attitude integration (1e300 rad/s gave NaN)
     omega0_rad_s: Vec3 = quantity((0.0, 0.0, 0.0), "rad/s", ge=-MAX_BODY_RATE, le=MAX_BODY_RATE)
     wheel_speed0_rad_s: Vec3 = quantity((0.0, 0.0, 0.0), "rad/s", ge=-MAX_WHEEL_SPEED, le=MAX_WHEEL_SPEED)
     max_substep_s: float = quantity(0.5, "s", **_POS)
-    # issue 21 point 4: wheel speed limit, the motor torque cut as a wheel reaches it (0 = no limit)
+    # wheel speed limit, the motor torque cut as a wheel reaches it (0 = no limit)
     wheel_speed_max_rad_s: float = quantity(0.0, "rad/s", ge=0.0, le=MAX_WHEEL_SPEED)
 
 
@@ -202,7 +202,7 @@ class ControllerConfig:
     k2_N_m_s: float = quantity(2.0, "N.m.s", **_POS)
     torque_max_N_m: float = quantity(0.1, "N.m", **_POS)
     saturate: bool = True
-    # issue 23 point 10, a departure from the paper (defaults: its eq. 34 exactly): the paper
+    # slew margin, a departure from the paper (defaults: its eq. 34 exactly): the paper
     # algorithm waits slew_margin_factor × the bang-bang estimate + slew_margin_s before the check
     slew_margin_s: float = quantity(0.0, "s", ge=0.0, le=MAX_SLEW_MARGIN)
     slew_margin_factor: float = quantity(1.0, "", ge=1.0, le=MAX_SLEW_FACTOR)
@@ -215,7 +215,7 @@ ARCSEC = math.pi / (180.0 * 3600.0)
 
 @dataclass(frozen=True)
 class NavigationConfig:
-    """What the guidance and the controller see (issue 21, point 2): optional navigation FMUs
+    """What the guidance and the controller see: optional navigation FMUs
     between the orbits and the guidance (``orbit = true``: instance ``nav_orbit``) and between
     the attitude dynamics and the controller (``attitude = true``: instance ``nav_attitude``).
     Each error is white noise of one update (``*_sigma_*``) plus a first-order Gauss–Markov term

@@ -99,7 +99,7 @@ def _param_axis(values: Sequence[Any]) -> tuple[list[Any], Optional[list[Any]]]:
 #: Metrics of the machine that ran a sample, not of the mission: in runs.csv, never plotted.
 MACHINE_METRICS = ("wall_time_s", "cpu_time_s")
 
-#: Text sizes of the campaign figures [pt] (issue 23 point 6: nothing under 10 pt).
+#: Text sizes of the campaign figures [pt] (nothing under 10 pt, to stay legible).
 #: (typed Any: matplotlib's stubs want a dict keyed by literal rcParams names)
 FONT: Any = {"font.size": 11, "axes.titlesize": 11, "axes.labelsize": 11, "xtick.labelsize": 10,
              "ytick.labelsize": 10, "legend.fontsize": 10, "figure.titlesize": 12}

@@ -395,7 +395,7 @@ def _thrust_events(run: RunData, name: str) -> tuple[np.ndarray, dict[str, np.nd
 
 
 def fig_thruster_errors(run: RunData, plt: Any) -> tuple[Figure, str]:
-    """Thruster errors (issue 21 point 3): per firing, the angles between the commanded, the nominal
+    """Thruster errors: per firing, the angles between the commanded, the nominal
     and the actual ΔV, and |ΔV| actual against commanded (firings below the minimum impulse bit marked)."""
     x, e = _thrust_events(run, "fire_start")
     xs, es = _thrust_events(run, "min_impulse_skip")

@@ -1,4 +1,4 @@
-"""Refusals name their cause (issue 20 point 5): the key that drives the work estimate, and a
+"""Refusals name their cause: the key that drives the work estimate, and a
 formation slot outside the first-order map's validity with its key and allowed range.
 
 Truth: the estimate's own arithmetic (master/config/work.py) — the key whose value makes
@@ -64,7 +64,7 @@ def test_the_work_estimate_names_the_key_that_drives_it_first(name, overrides, c
     assert "above run.max_steps" in msg and "--set run.max_steps=" in msg
 
 
-def test_the_thrust_interval_case_of_the_issue():
+def test_a_tiny_thrust_interval_is_named_as_the_cause():
     """``--set guidance.t_thrust_s=1e-6`` on the coupled scenario: 1.8e11 steps, all from the
     slew-check-fire cycles that t_thrust_s shortens; run.max_slew_s (600 s, not the shortest
     interval) plays no part and is not named."""

@@ -95,7 +95,7 @@ def test_the_slot_is_a_free_orbit(slot, e):
 def test_the_first_order_true_phase_slot_is_not_free():
     """The defect fixed here: the old slot (argument-of-latitude offset alone, true phase) and the
     free chaser started on it at perigee separate by up to about 4e·|along| within an orbit (12 m for
-    300 m at e = 0.01); a chaser held about the old slot swings ±2e·|along| (the 6.2 m of issue 22)."""
+    300 m at e = 0.01); a chaser held about the old slot swings ±2e·|along| (the 6.2 m formation_train4 had with them)."""
     el_t = target(0.01, nu=0.0)
     offsets = (0.0, 0.0, 0.0, 0.0, 0.0, 300.0 / A)
     el_d, _ = desired_elements(el_t, offsets)

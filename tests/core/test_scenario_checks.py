@@ -1,8 +1,7 @@
 """Scenario and campaign checks (master.config): ranges, cross-field physics, work limits, pins.
 
 No FMU is loaded: every refusal here happens when the file is read, before
-anything runs. Each case is a value a careless user could type (issue 10.7,
-10.6); the expected message names the file, the key and the allowed range.
+anything runs. Each case is a value a careless user could type; the expected message names the file, the key and the allowed range.
 """
 import dataclasses
 from pathlib import Path

@@ -1,4 +1,4 @@
-"""The slew margin (issue 23 point 10, a departure from the paper): the bang-bang estimate of
+"""The slew margin (a departure from the paper): the bang-bang estimate of
 paper eq. (34) times ``slew_margin_factor`` plus ``slew_margin`` [s].
 
 Truth: eq. (34) recomputed here, bit for bit at the defaults (factor 1, margin 0 s: the paper's

@@ -1,4 +1,4 @@
-"""Thruster errors (orbatt_core.thruster, issue 21 point 3).
+"""Thruster errors (orbatt_core.thruster).
 
 Truth: geometry and arithmetic independent of the implementation — the angle between the
 actual and the nominal axis (and ΔV) is the configured misalignment, computed here with

@@ -1,4 +1,4 @@
-"""Wheel speed limit of the wheel rigid body (orbatt_core.attitude, issue 21 point 4).
+"""Wheel speed limit of the wheel rigid body (orbatt_core.attitude).
 
 Truth: the limit itself (no wheel passes it by more than the body-reaction share I_s/J of
 a substep's change), the conservation of [NB]h_B with no external torque whatever the

@@ -1,4 +1,4 @@
-"""Class 8 of issue 10: damaged or odd files and arguments orbatt reads: one clear line, non-zero exit."""
+"""Damaged or odd files and arguments orbatt reads: one clear line, non-zero exit."""
 import json
 
 import pytest

@@ -1,4 +1,4 @@
-"""A careless user and a hostile input against every subcommand and input channel (issue 10).
+"""A careless user and a hostile input against every subcommand and input channel.
 
 Table-driven: each :class:`Case` is one bad input or fault (a scenario file,
 ``--set``, ``--fmu``, ``[parameters.<instance>]``, a campaign, a formation,

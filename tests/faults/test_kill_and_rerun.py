@@ -1,4 +1,4 @@
-"""After ``kill -9`` of orbatt (the OOM killer, a lost SSH session) the folder can be reused (issue 20 point 4).
+"""After ``kill -9`` of orbatt (the OOM killer, a lost SSH session) the folder can be reused.
 
 Truth: the folder's guarantee (docs/output_folder.md): orbatt replaces the files it wrote
 and nothing else. A run killed with SIGKILL cannot write its manifest at the end, so every

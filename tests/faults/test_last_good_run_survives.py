@@ -1,4 +1,4 @@
-"""The last good run survives a run that fails or is interrupted over it (issue 23 point 3).
+"""The last good run survives a run that fails or is interrupted over it.
 
 Truth: until a new run into ``--out`` has finished, the earlier run's files stay as they
 were; the new run writes into ``<out>.unfinished`` beside it and its files are moved into
@@ -130,7 +130,7 @@ def test_a_formation_over_a_finished_formation_replaces_every_chaser_folder(tmp_
 
 @pytest.mark.parametrize("earlier", [False, True])
 def test_ctrl_c_while_drawing_says_which_figures_exist_and_how_to_draw_the_rest(tmp_path, monkeypatch, earlier):
-    """Issue 23 point 4: the simulation finished, Ctrl-C came in the figures: the manifest says
+    """The simulation finished, Ctrl-C came in the figures: the manifest says
     finished, figures_interrupted and the figures written (none here), the console how to draw them;
     over an earlier run, the finished results replace it."""
     import master.output.formation_plots as fp

@@ -1,4 +1,4 @@
-"""Classes 1-3 of issue 10: orbatt removes or replaces only files it wrote, one writer per folder,
+"""Output folder faults: orbatt removes or replaces only files it wrote, one writer per folder,
 nothing written outside the folder (no symlink followed), no temporary litter."""
 import hashlib
 import json

@@ -1,4 +1,4 @@
-"""Classes 4-5 of issue 10: whatever kills or hangs the simulation, the results so far are kept,
+"""Whatever kills or hangs the simulation, the results so far are kept,
 the manifest says how and where it ended, nothing is left in the temp dir, nothing hangs."""
 import json
 import os

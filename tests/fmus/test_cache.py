@@ -1,4 +1,4 @@
-"""fmus tier: where FMUs are built and what is trusted there (issue 30 point 1).
+"""fmus tier: where FMUs are built and what is trusted there.
 
 An installed orbatt builds its FMUs into the user's cache (``ORBATT_CACHE``): folders made
 private and checked, each FMU's SHA-256 recorded in its stamp when built and checked

@@ -1,4 +1,4 @@
-"""Declared output dependencies against behaviour, FMU by FMU (issue 36 point 1).
+"""Declared output dependencies against behaviour, FMU by FMU.
 
 Each FMU's ``ModelStructure/Outputs`` gives every output a ``dependencies`` attribute, written by
 the build from the registry (``ModelSpec.feeds``, :func:`orbatt_core.interfaces.output_dependencies`):

@@ -162,7 +162,7 @@ def test_fresh_process_runs_shipped_code_and_exits_cleanly(fmu_paths, tmp_path):
 
 def test_importing_the_fmi_wrapper_registers_nothing_at_exit():
     """master.fmi.fmu registers no atexit handler on import; install_exit_workaround()
-    registers release_pythonfmu_states once, however often it is called (issue 9, point 4)."""
+    registers release_pythonfmu_states once, however often it is called."""
     code = textwrap.dedent("""
         import atexit
         n0 = atexit._ncallbacks()

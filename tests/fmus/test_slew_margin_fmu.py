@@ -1,4 +1,4 @@
-"""The slew margin's parameters in the built controller FMUs (issue 23 point 10): declared in
+"""The slew margin's parameters in the built controller FMUs: declared in
 modelDescription.xml after the paper's variables, and used by the FMU's slew_time output."""
 import math
 

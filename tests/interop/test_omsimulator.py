@@ -1,4 +1,4 @@
-"""OpenModelica's OMSimulator as a host (issue 36): each FMU alone in its command-line program, and the
+"""OpenModelica's OMSimulator as a host: each FMU alone in its command-line program, and the
 SSP export of ``paper_coupled`` in its Python API and in its command-line program under ``env -i``.
 
 OMSimulator orders the FMUs by their declared output dependencies (``ModelStructure/Outputs``

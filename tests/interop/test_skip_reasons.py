@@ -1,4 +1,4 @@
-"""The C-host tests say why they skip, in pytest's own summary (issue 23 point 9).
+"""The C-host tests say why they skip, in pytest's own summary.
 
 In a clone that is not next to ``../shared`` (no ``tools/c-hosts``) the C-host tests skip; with
 pytest's default ``-rfE`` that was a row of bare ``s``. ``addopts = "-rfEs"`` (pyproject.toml)

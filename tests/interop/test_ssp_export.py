@@ -198,7 +198,7 @@ def _base_unit(unit_node, tag):
 
 
 def test_ssp_units_carry_the_si_exponents_of_the_fmus_unit_definitions(exported):
-    """Issue 36 point 2: every ssc:Unit of the SSD has its SI exponents, the same as the FMUs'
+    """Every ssc:Unit of the SSD has its SI exponents, the same as the FMUs'
     own UnitDefinitions (which must agree with each other), and a few are checked by hand."""
     path, _, _ = exported
     with zipfile.ZipFile(path) as z:
@@ -227,7 +227,7 @@ def test_ssp_units_carry_the_si_exponents_of_the_fmus_unit_definitions(exported)
 
 
 def test_the_system_carries_omsimulators_annotation_beside_the_osp_one(exported):
-    """Issue 36 point 3: OMSimulator's command-line program imports an SSP only with its annotation
+    """OMSimulator's command-line program imports an SSP only with its annotation
     on the System (its fixed-step master and step); the OSP one stays for libcosim."""
     path, info, sc = exported
     with zipfile.ZipFile(path) as z:

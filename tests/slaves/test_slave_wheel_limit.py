@@ -1,4 +1,4 @@
-"""WheelRigidBody slave with a wheel speed limit (wheel_speed_max, issue 21 point 4): the applied
+"""WheelRigidBody slave with a wheel speed limit (wheel_speed_max): the applied
 torque output is the command below the limit and zero for a wheel held at it, and equals what
 the core's limited integration applies (Δh_a/h)."""
 import numpy as np

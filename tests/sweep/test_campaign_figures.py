@@ -1,4 +1,4 @@
-"""Campaign figures (master.output.campaign_plots, issue 23 point 6), drawn from made-up rows of
+"""Campaign figures (master.output.campaign_plots), drawn from made-up rows of
 runs.csv (no cluster): no text under 10 pt; a convergence metric shows the share of the runs
 that converged and the statistics of those, each with its n, and the runs that never did; the
 machine's metrics (wall and CPU time) get no figure; a grid key's means are joined by a line."""
@@ -102,7 +102,7 @@ def test_grid_key_means_are_joined(tmp_path, monkeypatch):
 
 
 def test_success_rate_counts_every_sample_failures_included():
-    """Issue 21 point 5: the success share's denominator is every sample: a run that failed and a
+    """The success share's denominator is every sample: a run that failed and a
     run that never converged count against it, never left out."""
     rows = [{"index": 0, "status": "ok", "convergence_orbit": "3.0"},
             {"index": 1, "status": "ok", "convergence_orbit": "7.5"},

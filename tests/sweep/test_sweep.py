@@ -202,7 +202,7 @@ def test_samples_and_set_from_the_command_line(campaign_file):
 
 def test_local_cluster_does_not_warn_when_8787_is_taken():
     """dask's default dashboard port held by someone else: the local cluster starts without
-    the "Port 8787 is already in use" UserWarning (issue 14)."""
+    the "Port 8787 is already in use" UserWarning."""
     import socket
     import warnings
     from master.campaign.sweep import _open_cluster

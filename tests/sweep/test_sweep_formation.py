@@ -1,4 +1,4 @@
-"""Campaigns on a formation (issue 13): a value of one chaser or of all dispersed, metrics
+"""Campaigns on a formation: a value of one chaser or of all dispersed, metrics
 per chaser and the worst over chasers, each equal to a run of the sample's formation."""
 import csv
 from pathlib import Path
@@ -130,7 +130,7 @@ def _last_orbit_max(results_csv, period_s):
 
 
 def test_formation_metrics_hold_and_total_dv(tmp_path):
-    """Issue 22 point 5: max_slot_error_last_orbit_m is the largest distance to the slot over the
+    """max_slot_error_last_orbit_m is the largest distance to the slot over the
     last target orbit of results.csv (worst over chasers: the largest), total_delta_v_m_s the sum
     of the chasers' ΔV; neither gets a per-chaser column for the sum."""
     camp_file = _write(tmp_path, HOLD)

@@ -23,7 +23,7 @@ AT_LOAD = [  # scenario, --set values, fragments of the message
     ("paper_coupled", ["attitude.wheel_axis=[[1,0,0],[0,1,0],[0,0.5,1]]"], ["attitude.wheel_axis", "column 2"]),
     ("paper_coupled", ["target.mu_m3_s2=3.986e14", "target.a_km=6000"], ["target.a_km", "inside the Earth"]),
     ("paper_coupled", ["target.mu_m3_s2=3.986e14", "target.a_km=-7000"], ["target.a_km", "must be > 0 km"]),
-    # metres typed into km (issue 23): refused by its key, not by the step budget
+    # metres typed into km: refused by its key, not by the step budget
     ("paper_coupled", ["target.a_km=6823000"], ["target.a_km (from --set)", "beyond the Moon's distance (384400 km)",
                                                 "a_km is in km"]),
     ("paper_coupled", ["chaser.da_m=6823000000"], ["chaser.da_m (from --set)", "beyond the Moon's distance"]),

@@ -1,4 +1,4 @@
-"""System tier: the attitude-only loop agrees with Basilisk (issue 24), over a short run.
+"""System tier: the attitude-only loop agrees with Basilisk, over a short run.
 
 The same loop as ``benchmarks/bench_basilisk.py`` (its functions, loaded from the file): a
 hub with three balanced wheels, mrpFeedback (controlLawType 1) → rwMotorTorque, RK4 at 0.5 s,

@@ -38,7 +38,7 @@ def one_line_error(res, *fragments):
 
 def _documented_subcommands():
     """The subcommands of the "The command line" block of docs/cli.md (moved there from the
-    README, issue 30), in order."""
+    README), in order."""
     text = (ROOT / "docs" / "cli.md").read_text()
     block = text.split("## The command line", 1)[1].split("```text", 1)[1].split("```", 1)[0]
     return [m.group(1) for m in re.finditer(r"^orbatt ([a-z][a-z-]*)", block, re.M)]
@@ -135,7 +135,7 @@ def test_a_run_that_cannot_start_keeps_the_earlier_run(tmp_path):
 
 
 def test_a_run_whose_fmu_refuses_its_inputs_leaves_the_earlier_run_as_it_was(tmp_path):
-    # issue 10, class 1: the guidance at t = 0 is evaluated before the folder is touched
+    # the guidance at t = 0 is evaluated before the folder is touched
     ok = orbatt("run", "paper_guidance_only", "--set", "run.orbits=0.2", "--out", tmp_path)
     assert ok.returncode == 0
     before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
@@ -281,7 +281,7 @@ def test_help_describes_every_subcommand():
                                         (["plot", "out", "--x"], "orbatt plot"),
                                         (["--bogus"], "orbatt")])
 def test_a_mistyped_option_names_the_subcommands_help(argv, prog):
-    """Issue 23 point 5: the README promises the sub-command's --help (it said `orbatt --help`)."""
+    """The README promises the sub-command's --help (it said `orbatt --help`)."""
     res = orbatt(*argv)
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert res.stderr.strip().splitlines() == [
@@ -291,7 +291,7 @@ def test_a_mistyped_option_names_the_subcommands_help(argv, prog):
 
 def test_a_formation_run_says_where_each_chasers_files_are(capsys):
     """The formation's folder holds its manifest and figures; results.csv and events.csv are
-    in the chasers' folders, and the line says so (issue 23 point 5)."""
+    in the chasers' folders, and the line says so."""
     from master.cli import _print_run
     out = Path("/tmp/out/f")
     summary = {"simulated_time_s": 10.0, "firings": 2, "delta_v_m_s": 0.1,
@@ -308,7 +308,7 @@ def test_a_formation_run_says_where_each_chasers_files_are(capsys):
 
 def test_the_figure_bar_names_whose_figures_it_draws(tmp_path, capsys):
     """Each chaser's figure bar carries the chaser's name (four bars of "figures 10/10" told
-    nothing apart, issue 23 point 5)."""
+    nothing apart)."""
     from master.engine.run import run_scenario
     from master.output.plots import plot_run
     run_scenario(ROOT / "scenarios" / "paper_attitude_only.toml", tmp_path / "r", overrides=["run.duration_s=20"],

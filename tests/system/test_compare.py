@@ -1,4 +1,4 @@
-"""System tier: ``orbatt compare`` (issue 23 point 7) and the R-bar/V-bar figure (point 8).
+"""System tier: ``orbatt compare`` and the R-bar/V-bar figure.
 
 Two short real runs (the Lyapunov and the PD controller, 0.5 orbit) are compared: the printed
 table and compare.csv hold the manifests' summaries and their difference, the figures are

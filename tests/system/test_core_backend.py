@@ -1,4 +1,4 @@
-"""System tier: the core back end runs the scenario's models, byte for byte as the FMUs (issue 20 point 3).
+"""System tier: the core back end runs the scenario's models, byte for byte as the FMUs.
 
 Truth: the FMI back end. For every shipped scenario (``scenarios/*.toml``, the formation
 among them) and both algorithms, ``--backend core`` must write the same results.csv and
@@ -133,7 +133,7 @@ def test_core_backend_honours_parameters_as_the_fmus(tmp_path, algorithm):
 
 
 def test_core_backend_runs_thruster_errors_as_the_fmus(tmp_path):
-    """Thruster misalignment, scale error and minimum impulse bit (issue 21 point 3): the same
+    """Thruster misalignment, scale error and minimum impulse bit: the same
     bytes through the core and the FMUs, events.csv's thrust columns included, and not the
     run without them."""
     errors = ["spacecraft.thruster_misalignment_deg=0.5", "spacecraft.thruster_misalignment_azimuth_deg=30",

@@ -1,5 +1,5 @@
 """Every ``orbatt`` command shown in the README and the docs is checked, so none of them rots
-(issue 30 point 4), and every relative link of the Markdown pages resolves.
+and every relative link of the Markdown pages resolves.
 
 Commands are taken from the fenced code blocks marked ``sh``, ``bash``, ``shell`` or
 ``console`` (there only the ``$ `` lines) and from indented code blocks of README.md,

@@ -1,4 +1,4 @@
-"""Formations of N chasers (issue 13): scenario format, the N-chaser paper master, results per chaser.
+"""Formations of N chasers: scenario format, the N-chaser paper master, results per chaser.
 
 Truths: today's single-chaser run (a formation of one must reproduce its
 files byte for byte; each chaser of a formation must reproduce its own
@@ -161,7 +161,7 @@ def _slot_errors(folder):
 
 def test_train4_converges_and_holds(tmp_path):
     """scenarios/formation_train4.toml meets its stated criteria: converged (10 m) by orbit 8, every
-    chaser within 2 m of its slot over the last orbit (issue 22; 6.2 m with the first-order slots)
+    chaser within 2 m of its slot over the last orbit (6.2 m with the first-order slots)
     and ΔV no more than with them (0.2933, 0.1467, 0.1580, 0.3160 m/s)."""
     m = run_scenario(SCEN / "formation_train4.toml", tmp_path / "t4", progress=False, plot=False)
     assert m["finished"] and len(m["chasers"]) == 4
@@ -181,7 +181,7 @@ def test_train4_converges_and_holds(tmp_path):
 
 
 def test_pco3_converges_and_holds(tmp_path):
-    """scenarios/formation_pco3.toml (issue 22, point 3): three chasers on a 200 m projected circular
+    """scenarios/formation_pco3.toml: three chasers on a 200 m projected circular
     orbit, each within 10 m of its slot by orbit 8 and within 2 m over the last orbit; over the last
     orbit each is 200 m +- 5 % from the target in the along/cross plane (the free relative orbit's
     shape at e = 0.01 departs from the circle by up to 4 %), 120 deg +- 5 deg from the next."""
@@ -227,7 +227,7 @@ def test_set_reaches_one_chaser_or_all(tmp_path):
     assert a.guidance.k_n == 0.07 and b.guidance.k_n == 0.2          # the chaser's own value wins
     assert a.spacecraft.mass_kg == 90.0 and b.spacecraft.mass_kg == 100.0
     el_t = Elements(6823e3, 0.01, math.radians(28.0), math.radians(135.0), math.radians(90.0), 0.0)
-    want = roe_offsets(rsw_slot_roe(RSWSlot(along_m=100.0), el_t), el_t)[5]     # the exact map (issue 22)
+    want = roe_offsets(rsw_slot_roe(RSWSlot(along_m=100.0), el_t), el_t)[5]     # the exact map
     assert b.guidance.offset_theta_deg == pytest.approx(math.degrees(want), rel=1e-12)
     assert b.guidance.offset_mean_phase and not a.guidance.offset_mean_phase
     with pytest.raises(ScenarioError, match="one of a, b"):

@@ -1,4 +1,4 @@
-"""orbatt as a user installs it (issue 30 points 1-3): a pure-Python wheel and an sdist that
+"""orbatt as a user installs it: a pure-Python wheel and an sdist that
 ``twine check`` passes, installed into a fresh venv in a temporary folder, the checkout it was
 built from deleted, then run from another folder:
 

@@ -1,4 +1,4 @@
-"""System tier: navigation (issue 21 points 2 and 6) in the coupled run.
+"""System tier: navigation in the coupled run.
 
 Truth: today's run (zero errors with navigation wired in give today's numbers, cell for
 cell, in every column they share, and byte-identical events); the FMU back end against the

@@ -1,4 +1,4 @@
-"""System tier: the Python API ``master.run`` (docs/python_api.md, issue 23 point 11).
+"""System tier: the Python API ``master.run`` (docs/python_api.md).
 
 ``master.run`` goes through the CLI's own steps, so for the same scenario its results are the
 values of the CLI's results.csv and events.csv, its errors the CLI's one-line messages (as

@@ -138,7 +138,7 @@ def test_formation_maneuver_reaches_and_holds_its_slot(runs):
     assert max(abs(x) for x in radial) < 1.0          # a free-flight slot: no radial excursions (5 m before)
     prev_orbit = [float(r["slot_error_m"]) for r in rows if t_end - 2 * period < float(r["time"]) <= t_end - period]
     assert max(float(r["slot_error_m"]) for r in last_orbit) < max(prev_orbit)
-    # issue 22: within 2 m over the whole last orbit, for no more dV than with the paper's gains (2.0073 m/s)
+    # within 2 m over the whole last orbit, for no more dV than with the paper's gains (2.0073 m/s)
     assert max(float(r["slot_error_m"]) for r in last_orbit) <= 2.0
     assert s["delta_v_m_s"] <= 2.0073, s
 

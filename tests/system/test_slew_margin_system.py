@@ -1,4 +1,4 @@
-"""System tier: the slew margin (controller.slew_margin_s / slew_margin_factor, issue 23 point 10)
+"""System tier: the slew margin (controller.slew_margin_s / slew_margin_factor)
 in the coupled paper algorithm.
 
 Margin 0 is the paper's algorithm: the FMU given slew_margin = 0, slew_margin_factor = 1 writes

@@ -1,4 +1,4 @@
-"""System tier: summary.png of a coupled run (issue 23 point 6). The wheel-momentum legend is in
+"""System tier: summary.png of a coupled run. The wheel-momentum legend is in
 wheel order; a − a* and h_a are drawn as a mean line and a min–max band over SUMMARY_BINS bins (not
 one vertex per row, the solid block of orbits 0–2 of paper_coupled, where the command reverses
 every cycle); that span is shaded and a detail panel shows three cycles as written. A run without

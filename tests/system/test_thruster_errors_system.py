@@ -1,5 +1,5 @@
 """System tier: thruster errors (spacecraft.thruster_misalignment_deg, thrust_scale_error,
-min_impulse_bit_N_s; issue 21 point 3) in the coupled paper loop: the attitude check uses the
+min_impulse_bit_N_s) in the coupled paper loop: the attitude check uses the
 nominal axis (no firing above the pointing limit), the force the actual one; events.csv gives
 each firing's commanded and actual ΔV, the angle of the actual ΔV from the nominal one is the
 configured misalignment, |ΔV| is (1 + s) times the command, a firing below the minimum impulse

@@ -1,4 +1,4 @@
-"""System tier: nothing a user set is silently dropped when an FMU is swapped (issue 23, point 1).
+"""System tier: nothing a user set is silently dropped when an FMU is swapped.
 
 A scenario value goes to the swapped FMU's equivalent parameter where the role
 contract names one (the PD law's K, P for the Lyapunov law's k1, k2); a value set
@@ -30,7 +30,7 @@ def _column(out, name):
         return [float(r[name]) for r in csv.DictReader(f)]
 
 
-def test_the_issue_example_k1_reaches_the_pd_controller(tmp_path):
+def test_k1_set_on_the_command_line_reaches_the_pd_controller(tmp_path):
     """`--fmu controller=fmus/MRPFeedbackController.fmu --set controller.k1_N_m=5` changes the run
     (it gave the default result before), and the manifest says where the value went."""
     runs = {}

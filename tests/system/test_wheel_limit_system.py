@@ -1,4 +1,4 @@
-"""System tier: the wheel speed limit (attitude.wheel_speed_max_rad_s, issue 21 point 4) in the
+"""System tier: the wheel speed limit (attitude.wheel_speed_max_rad_s) in the
 coupled run: the wheels stay at the limit, the results report it, the coupled loop still never
 fires outside the pointing limit, and the FMU and core back ends agree cell for cell."""
 import csv
