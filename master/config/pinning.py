@@ -15,7 +15,8 @@ from ..errors import ScenarioError
 from .schema import toml_value
 
 PIN_SEP = "@sha256:"
-_HEX64 = re.compile(r"[0-9a-f]{64}")
+#: a SHA-256 in lower-case hex (a pin; an FMU stamp, master.fmi.build)
+HEX64 = re.compile(r"[0-9a-f]{64}")
 
 
 def split_pin(spec: str, where: str = "FMU") -> Tuple[str, Optional[str]]:
@@ -27,7 +28,7 @@ def split_pin(spec: str, where: str = "FMU") -> Tuple[str, Optional[str]]:
         return spec, None
     base, digest = spec.rsplit(PIN_SEP, 1)
     digest = digest.strip().lower()
-    if not base or not _HEX64.fullmatch(digest):
+    if not base or not HEX64.fullmatch(digest):
         raise ScenarioError(f"{where}: {spec!r}: expected MODEL_OR_PATH{PIN_SEP}<64 hex digits of the "
                             f"file's SHA-256>")
     return base, digest

@@ -37,6 +37,7 @@ from orbatt_core import MASTER_ONLY
 from orbatt_core.interfaces import MODELS as REGISTRY
 
 from ..config.locate import checkout, package_folder, shipped
+from ..config.pinning import HEX64
 from ..errors import BuildError
 from .cache import file_sha256, fmu_cache_dir
 from .ccompiler import compile_shared
@@ -243,7 +244,7 @@ def write_stamp(stamp, source_digest, fmu_digest):
 
 
 def _is_hex64(x):
-    return len(x) == 64 and all(c in "0123456789abcdef" for c in x)
+    return HEX64.fullmatch(x) is not None
 
 
 def built_state(model, dest, sources=None):

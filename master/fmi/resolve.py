@@ -4,12 +4,12 @@ A spec may end in ``@sha256:HEX`` (a pin, :mod:`master.config.pinning`): the
 file must have that SHA-256, checked here before anything loads or runs it;
 a pinned model name is taken from ``fmus/`` as it is, never rebuilt.
 """
-import hashlib
 from pathlib import Path
 
 from orbatt_core.interfaces import MODELS
 
 from . import build as build_mod
+from .cache import file_sha256
 from ..config.pinning import split_pin
 from ..config.scenario import DEFAULT_FMUS
 from ..config.sections import NAVIGATION_INSTANCES
@@ -102,8 +102,5 @@ def resolve_instance_fmus(sc, names, fmu_overrides=None, where=None, report=None
 
 
 def sha256(path):
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+    """SHA-256 (hex) of the file at ``path`` (:func:`master.fmi.cache.file_sha256`)."""
+    return file_sha256(path)
