@@ -74,6 +74,9 @@ def not_private(st: os.stat_result, what: str) -> Optional[str]:
     if hasattr(os, "getuid") and st.st_uid != os.getuid():
         return f"{what} belongs to another user"
     if os.name != "nt" and st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):   # Windows: no such mode bits
+        if st.st_mode & stat.S_ISVTX:        # /tmp and its kind: shared on purpose, chmod is no answer
+            return (f"{what} is a shared folder, writable by others (set {ENV} to a folder of your own, "
+                    f"e.g. {what}/orbatt-{os.environ.get('USER', 'me')})")
         return f"{what} is writable by group or others (chmod go-w {what})"
     return None
 

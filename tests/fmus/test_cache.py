@@ -207,6 +207,20 @@ def test_a_cache_others_can_change_runs_no_fmu(cache_env, tmp_path, how):
         cache.fmu_cache_dir()
 
 
+def test_a_shared_sticky_cache_says_to_use_a_folder_of_ones_own(tmp_path, monkeypatch):
+    """ORBATT_CACHE=/tmp (sticky, world-writable): refused, and the line says what to set instead of
+    suggesting a chmod of a shared folder."""
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    os.chmod(shared, 0o1777)
+    monkeypatch.delenv("ORBATT_CACHE_DIR", raising=False)
+    monkeypatch.setenv("ORBATT_CACHE", str(shared))
+    with pytest.raises(BuildError, match=f"{shared} is a shared folder, writable by others \\(set ORBATT_CACHE "
+                                         f"to a folder of your own, e.g. {shared}/orbatt-"):
+        cache.fmu_cache_dir()
+    assert list(shared.iterdir()) == []
+
+
 @pytest.mark.skipif(not hasattr(os, "getuid") or os.getuid() != 0, reason="needs root to give a folder away")
 def test_a_cache_of_another_user_runs_no_fmu(cache_env):
     cache_env.mkdir(mode=0o700)
